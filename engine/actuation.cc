@@ -1,0 +1,36 @@
+#include "engine/actuation.h"
+
+#include <cmath>
+
+namespace springbok::engine {
+
+AffineJointTorque PdMotorTorque(const Model& model, const Data& data) {
+  const double dt = model.options.dt;
+  const auto qj = data.q.tail<kNumJoints>();
+  const auto qd = data.v.tail<kNumJoints>();
+  const VecJ& kp = model.actuator.kp;
+  const VecJ& kd = model.actuator.kd;
+  const VecJ tau_e = kp.cwiseProduct(data.q_target - qj) + kd.cwiseProduct(data.qd_target - qd) +
+                     data.tau_feedforward;
+  AffineJointTorque out;
+  for (int j = 0; j < kNumJoints; ++j) {
+    const double limit = model.torque_limit[j];
+    if (std::abs(tau_e[j]) > limit) {
+      out.tau0[j] = std::copysign(limit, tau_e[j]);
+      out.slope[j] = 0.0;
+    } else {
+      out.tau0[j] = tau_e[j] - dt * kp[j] * qd[j];
+      out.slope[j] = dt * kd[j] + dt * dt * kp[j];
+    }
+  }
+  return out;
+}
+
+AffineJointTorque PassiveTorque(const Model& model, const Data& data) {
+  AffineJointTorque out;
+  out.tau0 = -model.damping.cwiseProduct(data.v.tail<kNumJoints>());
+  out.slope = model.options.dt * model.damping;
+  return out;
+}
+
+}  // namespace springbok::engine

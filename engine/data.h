@@ -1,0 +1,69 @@
+// engine::Data: the state of one simulated robot and every buffer a step touches. One per
+// environment; all storage is fixed-size and inline, so a Data never allocates after it is
+// constructed and can be copied to snapshot a state.
+#pragma once
+
+#include <array>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+
+#include "engine/model.h"
+#include "engine/spatial.h"
+
+namespace springbok::engine {
+
+/// Factorisation of an arrow-structured matrix H = M + diag(0_6, d) (the mass matrix plus an
+/// optional joint diagonal). H = [[A, B], [B^T, D]] with A the 6x6 base block, B = [B_0 .. B_3]
+/// the 6x3 base-leg blocks and D = blockdiag(D_0 .. D_3) the legs' 3x3 blocks (legs do not
+/// couple). Solved by block elimination: x_b = S^-1 (r_b - sum_l B_l D_l^-1 r_l) with the Schur
+/// complement S = A - sum_l B_l D_l^-1 B_l^T, then x_l = D_l^-1 (r_l - B_l^T x_b).
+struct ArrowFactor {
+  std::array<Mat3, kNumLegs> D_inv;                              // D_l^-1
+  std::array<Eigen::Matrix<double, 6, 3>, kNumLegs> B_D_inv;      // B_l D_l^-1
+  Eigen::LLT<Mat6> schur;                                         // Cholesky of S
+};
+
+struct Data {
+  explicit Data(const Model& model);
+
+  // ---- state -------------------------------------------------------------------------------
+  VecQ q;             // generalised position (kNq x 1), see engine/spatial.h
+  VecV v;             // generalised velocity (kNv x 1)
+  double time = 0.0;  // simulated time (s)
+
+  // ---- inputs (held over a step) -----------------------------------------------------------
+  VecJ q_target;      // PD position targets (rad)
+  VecJ qd_target;     // PD velocity targets (rad/s), usually 0
+  VecJ tau_feedforward;  // added to the PD torque before clamping (N m)
+
+  // ---- kinematics (ForwardKinematics) ------------------------------------------------------
+  std::array<Transform, kNumBodies> X_PB;  // pose of each body in its parent (X_WB for body 0)
+  std::array<Transform, kNumBodies> X_WB;  // pose of each body in the world
+  std::array<Motion, kNumBodies> v_body;   // velocity of each body, in its own frame
+  std::array<Vec3, kNumLegs> p_WF;         // foot sphere centres in W (m)
+
+  // ---- foot Jacobians (FootJacobians): v_WF = J_base v[0:6] + J_leg v[6+3l : 9+3l] ---------
+  std::array<Eigen::Matrix<double, 3, 6>, kNumLegs> J_foot_base;  // W-expressed
+  std::array<Mat3, kNumLegs> J_foot_leg;                          // W-expressed
+
+  // ---- dynamics ----------------------------------------------------------------------------
+  MatV M;             // joint-space mass matrix (kNv x kNv), both triangles (MassMatrix)
+  VecV bias;          // C(q, v) v + g(q): RNEA with zero acceleration (BiasForces)
+  VecV tau;           // generalised force applied in the last step (actuation + passive)
+  VecV vdot;          // generalised acceleration of the last step
+  VecJ tau_motor;     // motor torque of the last step (N m), excluding springs
+  VecJ tau_passive;   // passive joint torque of the last step (damping, springs) (N m)
+  ArrowFactor factor;  // of M + diag(0, implicit PD terms) (FactorMassMatrix)
+
+  // ---- workspaces of the recursive algorithms ----------------------------------------------
+  std::array<Motion, kNumBodies> a_body;      // spatial accelerations (RNEA, ABA)
+  std::array<Force, kNumBodies> f_body;       // spatial forces (RNEA), articulated bias (ABA)
+  std::array<Inertia, kNumBodies> I_composite;  // composite inertias (CRBA)
+  std::array<Mat6, kNumBodies> I_articulated;   // articulated inertias (ABA)
+  std::array<Vec6, kNumBodies> U;               // ABA: I^A S
+  std::array<double, kNumBodies> D_inv;         // ABA: 1 / (S^T I^A S + armature)
+  std::array<double, kNumBodies> u;             // ABA: tau - S^T p^A
+};
+
+}  // namespace springbok::engine

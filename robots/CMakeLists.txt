@@ -1,0 +1,4 @@
+add_library(springbok_robots STATIC
+  anymal_c.cc
+)
+target_link_libraries(springbok_robots PUBLIC springbok_engine)

@@ -1,0 +1,5 @@
+springbok_add_test(spatial_test spatial_test.cc springbok_engine)
+springbok_add_test(kinematics_test kinematics_test.cc springbok_robots)
+springbok_add_test(dynamics_test dynamics_test.cc springbok_robots)
+springbok_add_test(arrow_factor_test arrow_factor_test.cc springbok_robots)
+springbok_add_test(step_test step_test.cc springbok_robots springbok_alloc_counter)

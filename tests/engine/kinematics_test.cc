@@ -1,0 +1,76 @@
+// Forward kinematics and foot Jacobians: the Jacobians against finite differences of the foot
+// positions, body velocities against finite differences of the poses.
+#include "engine/kinematics.h"
+
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "engine/step.h"
+#include "robots/anymal_c.h"
+#include "tests/support/random_state.h"
+
+namespace springbok::engine {
+namespace {
+
+// Moves q along v for time h on the configuration manifold (the map Integrate uses); h < 0
+// moves along -v.
+VecQ Retract(const Model& model, const VecQ& q, const VecV& v_in, double h) {
+  Model m = model;
+  m.options.dt = std::abs(h);
+  const VecV v = h < 0 ? VecV(-v_in) : v_in;
+  Data d(m);
+  d.q = q;
+  d.v = v;
+  Integrate(m, &d);
+  return d.q;
+}
+
+TEST(KinematicsTest, FootJacobianMatchesFiniteDifference) {
+  const Model model = robots::AnymalC();
+  Data data(model), plus(model), minus(model);
+  std::mt19937_64 rng(11);
+  for (int trial = 0; trial < 20; ++trial) {
+    data.q = testing::RandomConfiguration(model, &rng);
+    data.v = testing::RandomVelocity(&rng);
+    ForwardKinematics(model, &data);
+    FootJacobians(model, &data);
+    // d/dh of the retraction at h = 0 is the generalised velocity itself.
+    const double h = 1e-6;
+    plus.q = Retract(model, data.q, data.v, h);
+    minus.q = Retract(model, data.q, data.v, -h);
+    ForwardKinematics(model, &plus);
+    ForwardKinematics(model, &minus);
+    for (int l = 0; l < kNumLegs; ++l) {
+      const Vec3 fd = (plus.p_WF[l] - minus.p_WF[l]) / (2 * h);
+      const Vec3 jac = data.J_foot_base[l] * data.v.head<6>() +
+                       data.J_foot_leg[l] * data.v.segment<3>(6 + 3 * l);
+      EXPECT_LT((jac - fd).norm(), 1e-5 * (1.0 + fd.norm())) << "leg " << l;
+    }
+  }
+}
+
+TEST(KinematicsTest, BodyVelocitiesMatchPoseDerivatives) {
+  const Model model = robots::AnymalC();
+  Data data(model), plus(model);
+  std::mt19937_64 rng(12);
+  data.q = testing::RandomConfiguration(model, &rng);
+  data.v = testing::RandomVelocity(&rng);
+  ForwardKinematics(model, &data);
+  const double h = 1e-7;
+  plus.q = Retract(model, data.q, data.v, h);
+  ForwardKinematics(model, &plus);
+  for (int b = 0; b < kNumBodies; ++b) {
+    const Transform& X = data.X_WB[b];
+    // Body twist from poses: w^ = R^T dR/dt, v = R^T dp/dt.
+    const Mat3 W = X.R.transpose() * (plus.X_WB[b].R - X.R) / h;
+    const Vec3 w(W(2, 1), W(0, 2), W(1, 0));
+    const Vec3 v = X.R.transpose() * (plus.X_WB[b].p - X.p) / h;
+    EXPECT_LT((w - data.v_body[b].ang).norm(), 1e-5) << "body " << b;
+    EXPECT_LT((v - data.v_body[b].lin).norm(), 1e-5) << "body " << b;
+  }
+}
+
+}  // namespace
+}  // namespace springbok::engine
