@@ -40,14 +40,14 @@ add_subdirectory(learning)
 add_subdirectory(design)
 add_subdirectory(tools)
 
-if(SPRINGBOK_BUILD_BENCH)
-  find_package(benchmark REQUIRED)
-  add_subdirectory(bench)
-endif()
-
-if(SPRINGBOK_BUILD_TESTS)
+if(SPRINGBOK_BUILD_TESTS OR SPRINGBOK_BUILD_BENCH)
   find_package(GTest REQUIRED)
   enable_testing()
   include(GoogleTest)
-  add_subdirectory(tests)
+  add_subdirectory(tests)  # also provides the test-support libraries the benchmarks use
+endif()
+
+if(SPRINGBOK_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
 endif()

@@ -1,0 +1,135 @@
+// Engine micro-benchmarks: the dynamics algorithms and the contact-free step of ANYmal C.
+//
+//   build/bench/engine_bench [--benchmark_repetitions=5 --benchmark_report_aggregates_only=true]
+//
+// Each benchmark runs on a fixed set of random states (cycled, so the branch predictor cannot
+// learn one state) and reports allocs_per_iter from a counting global operator new.
+#include <random>
+#include <vector>
+
+#include <benchmark/benchmark.h>
+
+#include "engine/aba.h"
+#include "engine/arrow_factor.h"
+#include "engine/crba.h"
+#include "engine/kinematics.h"
+#include "engine/rnea.h"
+#include "engine/step.h"
+#include "robots/anymal_c.h"
+#include "tests/support/alloc_counter.h"
+#include "tests/support/random_state.h"
+
+namespace springbok {
+namespace {
+
+using engine::Data;
+using engine::Model;
+
+constexpr int kNumStates = 64;
+
+// A model and a ring of prepared random states (forward kinematics done).
+class EngineFixture : public benchmark::Fixture {
+ public:
+  void SetUp(const benchmark::State&) override {
+    model_ = robots::AnymalC();
+    std::mt19937_64 rng(1);
+    states_.clear();
+    states_.reserve(kNumStates);
+    taus_.clear();
+    for (int i = 0; i < kNumStates; ++i) {
+      Data d(model_);
+      d.q = testing::RandomConfiguration(model_, &rng);
+      d.v = testing::RandomVelocity(&rng);
+      engine::ForwardKinematics(model_, &d);
+      states_.push_back(d);
+      taus_.push_back(testing::RandomForce(&rng));
+    }
+  }
+
+ protected:
+  // Reports allocations per iteration (should be 0) next to the timing.
+  template <typename Body>
+  void Run(benchmark::State& state, Body&& body) {
+    const testing::AllocationScope scope;
+    int i = 0;
+    for (auto _ : state) {
+      body(&states_[i], taus_[i]);
+      i = (i + 1) % kNumStates;
+    }
+    state.counters["allocs_per_iter"] =
+        benchmark::Counter(static_cast<double>(scope.Count()) / state.iterations());
+    state.SetItemsProcessed(state.iterations());
+  }
+
+  Model model_;
+  std::vector<Data> states_;
+  std::vector<engine::VecV> taus_;
+};
+
+BENCHMARK_F(EngineFixture, BM_ForwardKinematics)(benchmark::State& state) {
+  Run(state, [&](Data* d, const engine::VecV&) {
+    engine::ForwardKinematics(model_, d);
+    benchmark::DoNotOptimize(d->X_WB);
+  });
+}
+
+BENCHMARK_F(EngineFixture, BM_Crba)(benchmark::State& state) {
+  Run(state, [&](Data* d, const engine::VecV&) {
+    engine::MassMatrix(model_, d);
+    benchmark::DoNotOptimize(d->M);
+  });
+}
+
+BENCHMARK_F(EngineFixture, BM_Rnea)(benchmark::State& state) {
+  Run(state, [&](Data* d, const engine::VecV& tau) {
+    engine::VecV out = engine::Rnea(model_, d, tau);
+    benchmark::DoNotOptimize(out);
+  });
+}
+
+BENCHMARK_F(EngineFixture, BM_Aba)(benchmark::State& state) {
+  Run(state, [&](Data* d, const engine::VecV& tau) {
+    benchmark::DoNotOptimize(engine::Aba(model_, d, tau));
+  });
+}
+
+// Factor the arrow-structured mass matrix and solve one right-hand side (the step's pattern).
+BENCHMARK_F(EngineFixture, BM_MassMatrixSolve)(benchmark::State& state) {
+  for (Data& d : states_) engine::MassMatrix(model_, &d);
+  const engine::VecJ diag = engine::VecJ::Constant(0.01);
+  Run(state, [&](Data* d, const engine::VecV& tau) {
+    engine::FactorMassMatrix(d->M, diag, &d->factor);
+    engine::VecV x = engine::SolveMassMatrix(d->factor, tau);
+    benchmark::DoNotOptimize(x);
+  });
+}
+
+// The dense alternative the structured factorisation replaces, for the ratio.
+BENCHMARK_F(EngineFixture, BM_MassMatrixSolveDenseCholesky)(benchmark::State& state) {
+  for (Data& d : states_) engine::MassMatrix(model_, &d);
+  Run(state, [&](Data* d, const engine::VecV& tau) {
+    Eigen::LLT<engine::MatV> llt(d->M);
+    engine::VecV x = llt.solve(tau);
+    benchmark::DoNotOptimize(x);
+  });
+}
+
+// A whole contact-free step (FK, bias, CRBA, implicit PD, factor, solve, integrate) of a robot in
+// the air under PD towards random targets.
+BENCHMARK_F(EngineFixture, BM_StepNoContact)(benchmark::State& state) {
+  std::mt19937_64 rng(2);
+  for (Data& d : states_) {
+    d.q = testing::RandomConfiguration(model_, &rng);
+    d.v.setZero();
+    d.q_target = model_.q_stand + testing::RandomForce(&rng, 0.3).tail<engine::kNumJoints>();
+  }
+  Run(state, [&](Data* d, const engine::VecV&) {
+    engine::Step(model_, d);
+    benchmark::DoNotOptimize(d->q);
+  });
+}
+
+}  // namespace
+}  // namespace springbok
+
+BENCHMARK_MAIN();

@@ -1,0 +1,87 @@
+// springbok: the command-line front door. Subcommands grow with the project; today:
+//   springbok bench   physics throughput of the built-in ANYmal C (the default main job)
+//   springbok info    what the built-in robot model contains
+#include <cstdio>
+#include <exception>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <oneapi/tbb/info.h>
+
+#include "robots/anymal_c.h"
+#include "tools/throughput.h"
+
+namespace springbok::tools {
+namespace {
+
+int RunBench(const ThroughputConfig& config, double dt) {
+  engine::Model model = robots::AnymalC();
+  model.options.dt = dt;
+  engine::Validate(model);
+  std::printf("springbok bench: %s, %d robots in the air under random PD targets (every %.0f ms),"
+              " dt %.4g s, %.1f s per thread count, seed %llu\n",
+              model.name.c_str(), config.robots, 1e3 * config.target_period, dt, config.seconds,
+              static_cast<unsigned long long>(config.seed));
+  std::printf("%8s %14s %16s %22s\n", "threads", "steps", "steps/s", "steps/s per thread");
+  for (const ThroughputResult& r : MeasureThroughput(model, config)) {
+    std::printf("%8d %14lld %16.0f %22.0f\n", r.threads, static_cast<long long>(r.steps),
+                r.steps_per_second, r.steps_per_second_per_thread);
+  }
+  return 0;
+}
+
+int RunInfo() {
+  const engine::Model model = robots::AnymalC();
+  std::printf("%s: %d bodies, %d joints, total mass %.4f kg, foot radius %.3f m\n",
+              model.name.c_str(), engine::kNumBodies, engine::kNumJoints, model.TotalMass(),
+              model.foot_radius);
+  std::printf("%-8s %9s %9s %9s %9s %9s\n", "joint", "lower", "upper", "torque", "velocity",
+              "stand");
+  for (int j = 0; j < engine::kNumJoints; ++j) {
+    std::printf("%-8s %9.3f %9.3f %9.1f %9.2f %9.2f\n", model.joint_names[j].c_str(),
+                model.q_lower[j], model.q_upper[j], model.torque_limit[j],
+                model.velocity_limit[j], model.q_stand[j]);
+  }
+  return 0;
+}
+
+}  // namespace
+}  // namespace springbok::tools
+
+int main(int argc, char** argv) {
+  using springbok::tools::ThroughputConfig;
+  CLI::App app{"springbok: CPU-only simulation and co-design for quadrupeds with parallel-elastic "
+               "knees"};
+  app.require_subcommand(1);
+
+  ThroughputConfig bench;
+  double dt = 0.005;
+  bench.threads = {1, static_cast<int>(oneapi::tbb::info::default_concurrency())};
+  if (bench.threads[1] == 1) bench.threads.pop_back();
+  CLI::App* bench_cmd = app.add_subcommand("bench", "physics throughput of the built-in robot");
+  bench_cmd->add_option("--robots", bench.robots, "robots stepped side by side")
+      ->check(CLI::Range(1, 1 << 20))
+      ->capture_default_str();
+  bench_cmd->add_option("--seconds", bench.seconds, "wall-clock seconds per thread count")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  bench_cmd->add_option("--threads", bench.threads, "thread counts to measure")
+      ->check(CLI::Range(1, 1024))
+      ->capture_default_str();
+  bench_cmd->add_option("--dt", dt, "physics time step (s)")
+      ->check(CLI::Range(1e-5, 0.05))
+      ->capture_default_str();
+  bench_cmd->add_option("--seed", bench.seed, "random seed")->capture_default_str();
+
+  CLI::App* info_cmd = app.add_subcommand("info", "describe the built-in robot model");
+
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (*bench_cmd) return springbok::tools::RunBench(bench, dt);
+    if (*info_cmd) return springbok::tools::RunInfo();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "springbok: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,96 @@
+#include "tools/throughput.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <random>
+#include <stdexcept>
+
+#include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/parallel_for.h>
+#include <oneapi/tbb/task_arena.h>
+
+#include "engine/data.h"
+#include "engine/step.h"
+
+namespace springbok::tools {
+namespace {
+
+struct Robot {
+  explicit Robot(const engine::Model& model, std::uint64_t seed) : data(model), rng(seed) {}
+  engine::Data data;
+  std::mt19937_64 rng;
+  int steps_since_target = 0;
+  int steps_since_reset = 0;
+};
+
+void ResetStanding(const engine::Model& model, Robot* robot) {
+  robot->data = engine::Data(model);
+  robot->data.q[2] = 0.6;
+  robot->steps_since_reset = 0;
+}
+
+void SampleTargets(const engine::Model& model, Robot* robot) {
+  for (int j = 0; j < engine::kNumJoints; ++j) {
+    const double lo = std::max(model.q_lower[j], model.q_stand[j] - 1.0);
+    const double hi = std::min(model.q_upper[j], model.q_stand[j] + 1.0);
+    robot->data.q_target[j] = std::uniform_real_distribution<double>(lo, hi)(robot->rng);
+  }
+  robot->steps_since_target = 0;
+}
+
+}  // namespace
+
+std::vector<ThroughputResult> MeasureThroughput(const engine::Model& model,
+                                                const ThroughputConfig& config) {
+  if (config.robots < 1) throw std::invalid_argument("bench: robots must be >= 1");
+  if (!(config.seconds > 0.0)) throw std::invalid_argument("bench: seconds must be > 0");
+  const int target_steps = std::max(1, static_cast<int>(std::lround(config.target_period /
+                                                                    model.options.dt)));
+  const int episode_steps = std::max(1, static_cast<int>(std::lround(config.episode_length /
+                                                                     model.options.dt)));
+  // Each robot advances this many steps per parallel task, so scheduling costs stay negligible.
+  constexpr int kStepsPerTask = 100;
+
+  std::vector<ThroughputResult> results;
+  for (int threads : config.threads) {
+    if (threads < 1) throw std::invalid_argument("bench: thread counts must be >= 1");
+    std::vector<Robot> robots;
+    robots.reserve(config.robots);
+    for (int i = 0; i < config.robots; ++i) {
+      robots.emplace_back(model, config.seed * 1000003 + static_cast<std::uint64_t>(i));
+      ResetStanding(model, &robots.back());
+      SampleTargets(model, &robots.back());
+    }
+    oneapi::tbb::task_arena arena(threads);
+    std::int64_t steps = 0;
+    const auto start = std::chrono::steady_clock::now();
+    double elapsed = 0.0;
+    while (elapsed < config.seconds) {
+      arena.execute([&] {
+        oneapi::tbb::parallel_for(0, config.robots, [&](int i) {
+          Robot& r = robots[i];
+          for (int s = 0; s < kStepsPerTask; ++s) {
+            if (r.steps_since_reset >= episode_steps) ResetStanding(model, &r);
+            if (r.steps_since_target >= target_steps) SampleTargets(model, &r);
+            engine::Step(model, &r.data);
+            ++r.steps_since_target;
+            ++r.steps_since_reset;
+          }
+        });
+      });
+      steps += static_cast<std::int64_t>(config.robots) * kStepsPerTask;
+      elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    }
+    ThroughputResult res;
+    res.threads = threads;
+    res.steps = steps;
+    res.wall_seconds = elapsed;
+    res.steps_per_second = static_cast<double>(steps) / elapsed;
+    res.steps_per_second_per_thread = res.steps_per_second / threads;
+    results.push_back(res);
+  }
+  return results;
+}
+
+}  // namespace springbok::tools
