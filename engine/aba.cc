@@ -3,21 +3,31 @@
 namespace springbok::engine {
 namespace {
 
+// [p]x M, column by column.
+Mat3 CrossColumns(const Vec3& p, const Mat3& M) {
+  Mat3 out;
+  for (int k = 0; k < 3; ++k) out.col(k) = p.cross(M.col(k));
+  return out;
+}
+
 // Spatial inertia I_B (6x6, linear-angular blocks [[A, B], [B^T, C]]) expressed in the parent P
 // given X_PB: I_P = T^T I_B T with T = X_PB^-1 (motion P -> B). With A' = R A R^T, B' = R B R^T,
-// C' = R C R^T and P = [p]x this is [[A', B' - A'P], [., C' - P A' P + P B' - B'^T P]].
+// C' = R C R^T and P = [p]x this is [[A', B' - A'P], [., C' - P A' P + P B' - B'^T P]]; since A'
+// is symmetric, A'P = -(P A')^T and B'^T P = -(P B')^T.
 Mat6 InertiaToParent(const Transform& X_PB, const Mat6& I_B) {
   const Mat3& R = X_PB.R;
-  const Mat3 P = Skew(X_PB.p);
+  const Vec3& p = X_PB.p;
   const Mat3 A = R * I_B.topLeftCorner<3, 3>() * R.transpose();
   const Mat3 B = R * I_B.topRightCorner<3, 3>() * R.transpose();
   const Mat3 C = R * I_B.bottomRightCorner<3, 3>() * R.transpose();
-  const Mat3 top_right = B - A * P;
+  const Mat3 AP = -CrossColumns(p, A).transpose();
+  const Mat3 PB = CrossColumns(p, B);
+  const Mat3 top_right = B - AP;
   Mat6 I_P;
   I_P.topLeftCorner<3, 3>() = A;
   I_P.topRightCorner<3, 3>() = top_right;
   I_P.bottomLeftCorner<3, 3>() = top_right.transpose();
-  I_P.bottomRightCorner<3, 3>() = C - P * A * P + P * B - B.transpose() * P;
+  I_P.bottomRightCorner<3, 3>() = C - CrossColumns(p, AP) + PB + PB.transpose();
   return I_P;
 }
 

@@ -193,24 +193,28 @@ struct Inertia {
 /// The inertia expressed in B (about B's origin) -> the same inertia expressed in A (about A's
 /// origin), given X_AB.
 inline Inertia Act(const Transform& X_AB, const Inertia& I_B) {
-  // With h_r = R h: I_o' = R I_o R^T - ([h_r]x[p]x + [p]x[h_r]x + m [p]x[p]x) (parallel axis
-  // theorem applied to the rotated inertia, written without dividing by the mass).
+  // With h_r = R h: I_o' = R I_o R^T - ([h_r]x[p]x + [p]x[h_r]x + m [p]x[p]x) (parallel-axis
+  // theorem on the rotated inertia, no division by the mass), expanded with
+  // [a]x[b]x = b a^T - (a.b) 1 so that no 3x3 product is formed besides the rotation.
   const Vec3 h_rot = X_AB.R * I_B.h;
-  const Mat3 hr = Skew(h_rot);
-  const Mat3 px = Skew(X_AB.p);
+  const Vec3& p = X_AB.p;
   Inertia out;
   out.mass = I_B.mass;
-  out.h = h_rot + I_B.mass * X_AB.p;
-  out.I_o = X_AB.R * I_B.I_o * X_AB.R.transpose() - (hr * px + px * hr + I_B.mass * px * px);
+  out.h = h_rot + I_B.mass * p;
+  out.I_o.noalias() = X_AB.R * I_B.I_o * X_AB.R.transpose();
+  out.I_o.noalias() -= p * (h_rot + I_B.mass * p).transpose() + h_rot * p.transpose();
+  out.I_o.diagonal().array() += 2.0 * h_rot.dot(p) + I_B.mass * p.squaredNorm();
   return out;
 }
 
-/// Rotation by angle `angle` (rad) about the unit axis `axis` (Rodrigues' formula).
+/// Rotation by angle `angle` (rad) about the unit axis `axis` (Rodrigues' formula,
+/// R = c 1 + s [a]x + (1 - c) a a^T).
 inline Mat3 AxisAngle(const Vec3& axis, double angle) {
   const double s = std::sin(angle);
   const double c = std::cos(angle);
-  const Mat3 K = Skew(axis);
-  return Mat3::Identity() + s * K + (1.0 - c) * K * K;
+  Mat3 R = (1.0 - c) * axis * axis.transpose() + s * Skew(axis);
+  R.diagonal().array() += c;
+  return R;
 }
 
 }  // namespace springbok::engine
