@@ -34,6 +34,7 @@ find_package(TBB REQUIRED)
 
 include_directories(${PROJECT_SOURCE_DIR})
 
+add_subdirectory(terrains)
 add_subdirectory(engine)
 add_subdirectory(robots)
 add_subdirectory(learning)

@@ -9,4 +9,4 @@ add_library(springbok_engine STATIC
   rnea.cc
   step.cc
 )
-target_link_libraries(springbok_engine PUBLIC Eigen3::Eigen)
+target_link_libraries(springbok_engine PUBLIC springbok_terrains Eigen3::Eigen)

@@ -1,4 +1,5 @@
 add_library(springbok_robots STATIC
   anymal_c.cc
+  cam_knee.cc
 )
 target_link_libraries(springbok_robots PUBLIC springbok_engine)

@@ -15,5 +15,6 @@ function(springbok_add_test name source)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
+add_subdirectory(terrains)
 add_subdirectory(engine)
 add_subdirectory(robots)

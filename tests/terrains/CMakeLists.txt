@@ -1,0 +1,4 @@
+springbok_add_test(heightfield_test heightfield_test.cc springbok_terrains)
+springbok_add_test(generators_test generators_test.cc springbok_terrains)
+springbok_add_test(curriculum_test curriculum_test.cc springbok_terrains)
+springbok_add_test(export_test export_test.cc springbok_terrains)
