@@ -136,12 +136,11 @@ TEST(StepTest, FreeFallCentreOfMassAcceleratesAtG) {
   Aba(model, &data, tau);
   Vec3 a_com = Vec3::Zero();
   for (int b = 0; b < kNumBodies; ++b) {
-    const Motion& a = data.a_body[b];  // gravity-free spatial acceleration (see aba.cc)
-    const Motion& v = data.v_body[b];
-    const Vec3 c = model.inertia[b].Com();
-    // Classical acceleration of the COM point: a_lin + a_ang x c + w x (v + w x c), in W.
-    const Vec3 acc_B = a.lin + a.ang.cross(c) + v.ang.cross(v.lin + v.ang.cross(c));
-    a_com += model.inertia[b].mass * (data.X_WB[b].R * acc_B);
+    const Motion& a = data.a_body[b];  // gravity-free spatial acceleration in W (see aba.h)
+    const Motion v = data.X_WB[b].Act(data.v_body[b]);
+    const Vec3 c = data.X_WB[b].ActPoint(model.inertia[b].Com());
+    // Classical acceleration of the body-fixed point c: a_lin + a_ang x c + w x (v_lin + w x c).
+    a_com += model.inertia[b].mass * (a.lin + a.ang.cross(c) + v.ang.cross(v.lin + v.ang.cross(c)));
   }
   // Gravity-free: internal forces alone leave the centre of mass unaccelerated.
   EXPECT_LT((a_com / model.TotalMass()).norm(), 1e-10);
