@@ -1,7 +1,7 @@
 find_package(CLI11 REQUIRED)
 
 add_library(springbok_tools STATIC throughput.cc)
-target_link_libraries(springbok_tools PUBLIC springbok_design springbok_robots TBB::tbb)
+target_link_libraries(springbok_tools PUBLIC springbok_design springbok_robots springbok_terrains TBB::tbb)
 
 add_executable(springbok springbok.cc)
 target_link_libraries(springbok PRIVATE springbok_tools CLI11::CLI11)

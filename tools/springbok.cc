@@ -1,6 +1,7 @@
 // springbok: the command-line front door. Subcommands grow with the project; today:
 //   springbok bench   physics throughput of the built-in ANYmal C (the default main job)
 //   springbok info    what the built-in robot model contains
+//   springbok terrain write a generated terrain as a greyscale image (PGM) and a mesh (OBJ)
 #include <cstdio>
 #include <exception>
 #include <string>
@@ -9,6 +10,8 @@
 #include <oneapi/tbb/info.h>
 
 #include "robots/anymal_c.h"
+#include "terrains/export.h"
+#include "terrains/generators.h"
 #include "tools/throughput.h"
 
 namespace springbok::tools {
@@ -45,6 +48,27 @@ int RunInfo() {
   return 0;
 }
 
+struct TerrainOptions {
+  std::string type = "rough";
+  terrains::GeneratorParams params;
+  std::string out = "terrain";  // writes <out>.pgm and <out>.obj
+};
+
+int RunTerrain(const TerrainOptions& options) {
+  const terrains::TerrainType type = terrains::ParseTerrainType(options.type);
+  const terrains::Heightfield hf = terrains::Generate(type, options.params);
+  const std::string pgm = options.out + ".pgm";
+  const std::string obj = options.out + ".obj";
+  terrains::WritePgm(hf, pgm);
+  terrains::WriteObj(hf, obj);
+  std::printf("terrain %s, difficulty %.2f, seed %llu: %d x %d vertices at %.3f m, heights "
+              "[%.3f, %.3f] m -> %s, %s\n",
+              options.type.c_str(), options.params.difficulty,
+              static_cast<unsigned long long>(options.params.seed), hf.nx(), hf.ny(),
+              hf.cell_size(), hf.min_height(), hf.max_height(), pgm.c_str(), obj.c_str());
+  return 0;
+}
+
 }  // namespace
 }  // namespace springbok::tools
 
@@ -75,10 +99,34 @@ int main(int argc, char** argv) {
 
   CLI::App* info_cmd = app.add_subcommand("info", "describe the built-in robot model");
 
+  springbok::tools::TerrainOptions terrain;
+  CLI::App* terrain_cmd =
+      app.add_subcommand("terrain", "write a generated terrain as a PGM image and an OBJ mesh");
+  terrain_cmd->add_option("--type", terrain.type,
+                          "flat, rough, hills, slope_up, slope_down, stairs_up, stairs_down, "
+                          "stepping_stones or obstacles")
+      ->capture_default_str();
+  terrain_cmd->add_option("--difficulty", terrain.params.difficulty, "in [0, 1]")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  terrain_cmd->add_option("--size", terrain.params.size_x, "tile side (m)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  terrain_cmd->add_option("--cell", terrain.params.cell_size, "grid spacing (m)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  terrain_cmd->add_option("--seed", terrain.params.seed, "random seed")->capture_default_str();
+  terrain_cmd->add_option("--out", terrain.out, "output path without extension")
+      ->capture_default_str();
+
   CLI11_PARSE(app, argc, argv);
   try {
     if (*bench_cmd) return springbok::tools::RunBench(bench, dt);
     if (*info_cmd) return springbok::tools::RunInfo();
+    if (*terrain_cmd) {
+      terrain.params.size_y = terrain.params.size_x;
+      return springbok::tools::RunTerrain(terrain);
+    }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "springbok: error: %s\n", e.what());
     return 1;
