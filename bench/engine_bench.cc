@@ -4,18 +4,22 @@
 //
 // Each benchmark runs on a fixed set of random states (cycled, so the branch predictor cannot
 // learn one state) and reports allocs_per_iter from a counting global operator new.
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <memory>
 #include <random>
 #include <vector>
-
-#include <benchmark/benchmark.h>
 
 #include "engine/aba.h"
 #include "engine/arrow_factor.h"
 #include "engine/crba.h"
+#include "engine/foot_collision.h"
 #include "engine/kinematics.h"
 #include "engine/rnea.h"
 #include "engine/step.h"
 #include "robots/anymal_c.h"
+#include "terrains/generators.h"
 #include "tests/support/alloc_counter.h"
 #include "tests/support/random_state.h"
 
@@ -127,6 +131,66 @@ BENCHMARK_F(EngineFixture, BM_StepNoContact)(benchmark::State& state) {
     engine::Step(model_, d);
     benchmark::DoNotOptimize(d->q);
   });
+}
+
+// A robot standing still on flat ground: four foot contacts, sticking, warm-started.
+class StandingFixture : public benchmark::Fixture {
+ public:
+  void SetUp(const benchmark::State&) override {
+    model_ = robots::AnymalC();
+    terrains::GeneratorParams params;
+    params.difficulty = difficulty_;
+    terrain_ = std::make_unique<terrains::Heightfield>(terrains::Generate(type_, params));
+    data_ = std::make_unique<Data>(model_);
+    engine::ForwardKinematics(model_, data_.get());
+    double lowest = 0.0;
+    for (const engine::Vec3& p : data_->p_WF) lowest = std::min(lowest, p.z());
+    data_->q[0] = data_->q[1] = 4.0;  // tile centre
+    data_->q[2] = terrain_->Height(4.0, 4.0) + model_.foot_radius - lowest;
+    for (int i = 0; i < 400; ++i) engine::Step(model_, *terrain_, data_.get());
+    start_ = *data_;
+  }
+
+ protected:
+  terrains::TerrainType type_ = terrains::TerrainType::kFlat;
+  double difficulty_ = 0.0;
+  Model model_;
+  std::unique_ptr<terrains::Heightfield> terrain_;
+  std::unique_ptr<Data> data_;
+  Data start_{robots::AnymalC()};
+};
+
+BENCHMARK_F(StandingFixture, BM_StepStandingFlat)(benchmark::State& state) {
+  const testing::AllocationScope scope;
+  int i = 0;
+  for (auto _ : state) {
+    engine::Step(model_, *terrain_, data_.get());
+    benchmark::DoNotOptimize(data_->q);
+    if (++i == 1000) {  // stay near the settled state
+      state.PauseTiming();
+      data_->q = start_.q;
+      data_->v = start_.v;
+      i = 0;
+      state.ResumeTiming();
+    }
+  }
+  state.counters["allocs_per_iter"] =
+      benchmark::Counter(static_cast<double>(scope.Count()) / state.iterations());
+  state.counters["contacts"] = data_->contacts.count;
+  state.SetItemsProcessed(state.iterations());
+}
+
+BENCHMARK_F(StandingFixture, BM_CollideFeetFlat)(benchmark::State& state) {
+  const testing::AllocationScope scope;
+  for (auto _ : state) {
+    engine::ContactSet contacts;
+    contacts.Clear();
+    engine::CollideFeet(model_, *terrain_, *data_, &contacts);
+    benchmark::DoNotOptimize(contacts.count);
+  }
+  state.counters["allocs_per_iter"] =
+      benchmark::Counter(static_cast<double>(scope.Count()) / state.iterations());
+  state.SetItemsProcessed(state.iterations());
 }
 
 }  // namespace

@@ -43,12 +43,13 @@ const VecV& Aba(const Model& model, Data* data, const VecV& tau, const VecJ& arm
     data->D_inv[b] = D_inv;
     data->u[b] = u;
     const int parent = ParentBody(b);
-    Mat6 Ia = IA;
-    Ia.noalias() -= (U * D_inv) * U.transpose();
-    data->I_articulated[parent] += Ia;
-    const Vec6 pa = data->f_body[b].ToVector() + Ia * data->a_body[b].ToVector() +
-                    U * (u * D_inv);
+    // With I^a c = I^A c - U (U . c) / D: p^a = p^A + I^A c + U (u - U . c) / D.
+    const Vec6 c = data->a_body[b].ToVector();
+    const Vec6 pa = data->f_body[b].ToVector() + IA * c + U * ((u - U.dot(c)) * D_inv);
     data->f_body[parent] += Force::FromVector(pa);
+    Mat6& IA_parent = data->I_articulated[parent];
+    IA_parent += IA;
+    IA_parent.noalias() -= (U * D_inv) * U.transpose();
   }
 
   // Root: a_0 = -(I^A_0)^-1 p^A_0 in the gravity-free problem.

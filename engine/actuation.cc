@@ -1,8 +1,14 @@
 #include "engine/actuation.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace springbok::engine {
+
+double AvailableTorque(double torque_limit, double velocity_limit, double qd, double sign) {
+  const double driving_speed = std::max(0.0, sign * qd);
+  return torque_limit * std::clamp(1.0 - driving_speed / velocity_limit, 0.0, 1.0);
+}
 
 AffineJointTorque PdMotorTorque(const Model& model, const Data& data) {
   const double dt = model.options.dt;
@@ -14,7 +20,9 @@ AffineJointTorque PdMotorTorque(const Model& model, const Data& data) {
                      data.tau_feedforward;
   AffineJointTorque out;
   for (int j = 0; j < kNumJoints; ++j) {
-    const double limit = model.torque_limit[j];
+    const double limit = AvailableTorque(model.torque_limit[j], model.velocity_limit[j], qd[j],
+                                         tau_e[j] >= 0.0 ? 1.0 : -1.0);
+    out.limit[j] = limit;
     if (std::abs(tau_e[j]) > limit) {
       out.tau0[j] = std::copysign(limit, tau_e[j]);
       out.slope[j] = 0.0;

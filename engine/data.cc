@@ -1,6 +1,23 @@
 #include "engine/data.h"
 
+#include "engine/body_collision.h"
+
 namespace springbok::engine {
+
+CollisionScratch::CollisionScratch() = default;
+CollisionScratch::~CollisionScratch() = default;
+CollisionScratch::CollisionScratch(const CollisionScratch&) {}
+CollisionScratch& CollisionScratch::operator=(const CollisionScratch&) {
+  workspace_.reset();
+  return *this;
+}
+CollisionScratch::CollisionScratch(CollisionScratch&&) noexcept = default;
+CollisionScratch& CollisionScratch::operator=(CollisionScratch&&) noexcept = default;
+
+BodyCollisionWorkspace* CollisionScratch::Get(const Model& model) {
+  if (workspace_ == nullptr) workspace_ = std::make_unique<BodyCollisionWorkspace>(model);
+  return workspace_.get();
+}
 
 Data::Data(const Model& model)
     : q(NeutralConfiguration()),
@@ -13,7 +30,15 @@ Data::Data(const Model& model)
       tau(VecV::Zero()),
       vdot(VecV::Zero()),
       tau_motor(VecJ::Zero()),
-      tau_passive(VecJ::Zero()) {
+      tau_passive(VecJ::Zero()),
+      joint_limit_torque(VecJ::Zero()) {
+  foot_friction.fill(model.options.friction);
+  body_friction = model.options.friction;
+  foot_contact.fill(false);
+  for (Vec3& f : contact_force_W) f.setZero();
+  for (Vec3& f : body_contact_force_W) f.setZero();
+  for (Vec3& f : foot_force_W) f.setZero();
+  for (Vec3& y : solver.y) y.setZero();
   q.tail<kNumJoints>() = model.q_stand;
   for (int l = 0; l < kNumLegs; ++l) {
     p_WF[l].setZero();

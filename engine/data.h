@@ -3,11 +3,12 @@
 // constructed and can be copied to snapshot a state.
 #pragma once
 
-#include <array>
-
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <array>
+#include <memory>
 
+#include "engine/contact.h"
 #include "engine/model.h"
 #include "engine/spatial.h"
 
@@ -19,9 +20,29 @@ namespace springbok::engine {
 /// couple). Solved by block elimination: x_b = S^-1 (r_b - sum_l B_l D_l^-1 r_l) with the Schur
 /// complement S = A - sum_l B_l D_l^-1 B_l^T, then x_l = D_l^-1 (r_l - B_l^T x_b).
 struct ArrowFactor {
-  std::array<Mat3, kNumLegs> D_inv;                              // D_l^-1
-  std::array<Eigen::Matrix<double, 6, 3>, kNumLegs> B_D_inv;      // B_l D_l^-1
-  Eigen::LLT<Mat6> schur;                                         // Cholesky of S
+  std::array<Mat3, kNumLegs> D_inv;                           // D_l^-1
+  std::array<Eigen::Matrix<double, 6, 3>, kNumLegs> B_D_inv;  // B_l D_l^-1
+  Eigen::LLT<Mat6> schur;                                     // Cholesky of S
+};
+
+struct BodyCollisionWorkspace;
+
+/// Per-robot scratch of the body-shape collision (FCL objects, engine/body_collision.h), made on
+/// first use. It is a cache, not state: a copied Data starts with a fresh one.
+class CollisionScratch {
+ public:
+  CollisionScratch();
+  ~CollisionScratch();
+  CollisionScratch(const CollisionScratch&);
+  CollisionScratch& operator=(const CollisionScratch&);
+  CollisionScratch(CollisionScratch&&) noexcept;
+  CollisionScratch& operator=(CollisionScratch&&) noexcept;
+
+  /// The workspace for `model`, built on the first call (allocates then, never after).
+  BodyCollisionWorkspace* Get(const Model& model);
+
+ private:
+  std::unique_ptr<BodyCollisionWorkspace> workspace_;
 };
 
 struct Data {
@@ -33,9 +54,13 @@ struct Data {
   double time = 0.0;  // simulated time (s)
 
   // ---- inputs (held over a step) -----------------------------------------------------------
-  VecJ q_target;      // PD position targets (rad)
-  VecJ qd_target;     // PD velocity targets (rad/s), usually 0
-  VecJ tau_feedforward;  // added to the PD torque before clamping (N m)
+  VecJ q_target;                               // PD position targets (rad)
+  VecJ qd_target;                              // PD velocity targets (rad/s), usually 0
+  VecJ tau_feedforward;                        // added to the PD torque before clamping (N m)
+  Vec3 external_force_W = Vec3::Zero();        // applied at the base origin, in W (N): pushes
+  Vec3 external_torque_W = Vec3::Zero();       // applied to the base, in W (N m)
+  std::array<double, kNumLegs> foot_friction;  // Coulomb coefficient of each foot on the terrain
+  double body_friction = 0.0;                  // ... of the other shapes
 
   // ---- kinematics (ForwardKinematics) ------------------------------------------------------
   std::array<Transform, kNumBodies> X_PB;  // pose of each body in its parent (X_WB for body 0)
@@ -48,17 +73,27 @@ struct Data {
   std::array<Mat3, kNumLegs> J_foot_leg;                          // W-expressed
 
   // ---- dynamics ----------------------------------------------------------------------------
-  MatV M;             // joint-space mass matrix (kNv x kNv), both triangles (MassMatrix)
-  VecV bias;          // C(q, v) v + g(q): RNEA with zero acceleration (BiasForces)
-  VecV tau;           // generalised force applied in the last step (actuation + passive)
-  VecV vdot;          // generalised acceleration of the last step
-  VecJ tau_motor;     // motor torque of the last step (N m), excluding springs
-  VecJ tau_passive;   // passive joint torque of the last step (damping, springs) (N m)
+  MatV M;              // joint-space mass matrix (kNv x kNv), both triangles (MassMatrix)
+  VecV bias;           // C(q, v) v + g(q): RNEA with zero acceleration (BiasForces)
+  VecV tau;            // generalised force applied in the last step (actuation + passive)
+  VecV vdot;           // generalised acceleration of the last step
+  VecJ tau_motor;      // motor torque of the last step (N m), excluding springs
+  VecJ tau_passive;    // passive joint torque of the last step (damping, springs) (N m)
   ArrowFactor factor;  // of M + diag(0, implicit PD terms) (FactorMassMatrix)
 
+  // ---- contacts (the step with a terrain) --------------------------------------------------
+  ContactSet contacts;                                // found by collision detection
+  ContactSolverWorkspace solver;                      // constraint blocks, warm start
+  std::array<Vec3, kMaxContacts> contact_force_W;     // per contact, in W (N)
+  std::array<Vec3, kNumLegs> foot_force_W;            // total on each foot, in W (N)
+  std::array<bool, kNumLegs> foot_contact;            // foot pushed on the ground this step
+  std::array<Vec3, kNumBodies> body_contact_force_W;  // total contact force per body, W (N)
+  VecJ joint_limit_torque;                            // torque of the joint-limit constraints
+  CollisionScratch collision_scratch;
+
   // ---- workspaces of the recursive algorithms ----------------------------------------------
-  std::array<Motion, kNumBodies> a_body;      // spatial accelerations (RNEA, ABA)
-  std::array<Force, kNumBodies> f_body;       // spatial forces (RNEA), articulated bias (ABA)
+  std::array<Motion, kNumBodies> a_body;        // spatial accelerations (RNEA, ABA)
+  std::array<Force, kNumBodies> f_body;         // spatial forces (RNEA), articulated bias (ABA)
   std::array<Inertia, kNumBodies> I_composite;  // composite inertias (CRBA)
   std::array<Mat6, kNumBodies> I_articulated;   // articulated inertias (ABA)
   std::array<Vec6, kNumBodies> U;               // ABA: I^A S

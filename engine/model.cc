@@ -1,10 +1,9 @@
 #include "engine/model.h"
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <stdexcept>
 #include <string>
-
-#include <Eigen/Eigenvalues>
 
 namespace springbok::engine {
 namespace {
@@ -30,12 +29,15 @@ void Validate(const Model& model) {
     if (!std::isfinite(I.mass) || I.mass <= 0.0) {
       fail(BodyName(model, b) + " has mass " + std::to_string(I.mass) + " (must be > 0)");
     }
-    if (!I.h.allFinite() || !I.I_o.allFinite()) fail(BodyName(model, b) + " has a non-finite inertia");
+    if (!I.h.allFinite() || !I.I_o.allFinite())
+      fail(BodyName(model, b) + " has a non-finite inertia");
     const double lambda_min =
         Eigen::SelfAdjointEigenSolver<Mat3>(I.InertiaAboutCom()).eigenvalues().minCoeff();
     if (lambda_min <= 0.0) {
-      fail(BodyName(model, b) + " has a rotational inertia that is not positive definite (smallest "
-           "eigenvalue " + std::to_string(lambda_min) + ")");
+      fail(BodyName(model, b) +
+           " has a rotational inertia that is not positive definite (smallest "
+           "eigenvalue " +
+           std::to_string(lambda_min) + ")");
     }
   }
   for (int j = 0; j < kNumJoints; ++j) {

@@ -8,10 +8,10 @@
 // orientation of its parent; so the parent-to-joint placement is a pure translation.
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
 #include <string>
-
-#include <Eigen/Core>
+#include <vector>
 
 #include "engine/spatial.h"
 
@@ -38,6 +38,28 @@ constexpr int LegOfJoint(int j) { return j / kJointsPerLeg; }
 struct Options {
   double dt = 0.005;                  // physics time step (s)
   Vec3 gravity{0.0, 0.0, -9.81};      // in W (m/s^2)
+  double friction = 0.8;              // Coulomb friction coefficient of the terrain (default)
+  int contact_iterations = 500;       // Gauss-Seidel sweeps of the contact solver (max)
+  double contact_tolerance = 1e-6;    // stop when no impulse changes by more than this (N s);
+                                      // weight x dt is 2.6 N s at dt 5 ms
+  double contact_margin = 0.02;       // detect contacts up to this gap (m); a gap only limits
+                                      // the approach speed to gap / dt, so falls up to
+                                      // margin / dt = 4 m/s at dt 5 ms cannot tunnel or sink
+  double penetration_slop = 5e-4;     // penetration left uncorrected (m)
+  double penetration_recovery = 0.2;  // fraction of the excess penetration removed per step
+};
+
+/// A collision shape of a body (other than the foot spheres), for contacts with the terrain.
+/// Capsule: the segment from -half_length to +half_length along the shape's z axis, swept by
+/// `radius`. Box: half extents along the shape's axes.
+struct CollisionShape {
+  enum class Type { kCapsule, kBox };
+  Type type = Type::kCapsule;
+  int body = 0;                      // body the shape is fixed to
+  Transform X_BS;                    // pose of the shape in the body frame
+  double radius = 0.0;               // capsule radius (m)
+  double half_length = 0.0;          // capsule half length (m)
+  Vec3 half_extents = Vec3::Zero();  // box half extents (m)
 };
 
 /// PD position actuator of one joint: tau = kp (q* - q) + kd (qd* - qd), clamped to the limit.
@@ -54,16 +76,18 @@ struct Model {
   /// Unit joint axis of joint j, in its parent's frame (= the child's frame at q_j = 0).
   std::array<Vec3, kNumJoints> joint_axis;
 
-  VecJ q_lower;            // joint position limits (rad)
+  VecJ q_lower;  // joint position limits (rad)
   VecJ q_upper;
-  VecJ torque_limit;       // |tau| <= torque_limit (N m)
-  VecJ velocity_limit;     // rad/s
-  VecJ damping;            // viscous joint damping (N m s / rad)
-  VecJ q_stand;            // standing pose (rad)
+  VecJ torque_limit;    // |tau| <= torque_limit (N m)
+  VecJ velocity_limit;  // rad/s
+  VecJ damping;         // viscous joint damping (N m s / rad)
+  VecJ q_stand;         // standing pose (rad)
 
   /// Foot sphere centre in the shank (KFE body) frame, per leg (m), and its radius (m).
   std::array<Vec3, kNumLegs> foot_offset;
   double foot_radius = 0.0;
+  /// Shapes of the base, thighs and shanks that may touch the terrain.
+  std::vector<CollisionShape> collision_shapes;
 
   ActuatorParams actuator;
   Options options;

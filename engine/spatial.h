@@ -23,10 +23,9 @@
 //   B (3), 12 joint rates]. So the base part of v is exactly the Motion v_B.
 #pragma once
 
-#include <cmath>
-
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cmath>
 
 namespace springbok::engine {
 
@@ -148,9 +147,9 @@ struct Transform {
 /// mass m, first moment h = m c (c: centre of mass) and rotational inertia I_o about the origin
 /// (Featherstone eq. 2.63). Composite inertias are plain sums in this form.
 struct Inertia {
-  double mass = 0.0;           // kg
-  Vec3 h = Vec3::Zero();       // m * c (kg m)
-  Mat3 I_o = Mat3::Zero();     // rotational inertia about the frame origin (kg m^2)
+  double mass = 0.0;        // kg
+  Vec3 h = Vec3::Zero();    // m * c (kg m)
+  Mat3 I_o = Mat3::Zero();  // rotational inertia about the frame origin (kg m^2)
 
   static Inertia Zero() { return {}; }
   /// From mass, centre of mass c and rotational inertia I_c about the centre of mass, all in the

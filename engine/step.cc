@@ -1,26 +1,30 @@
 #include "engine/step.h"
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <stdexcept>
 
-#include <Eigen/Geometry>
-
 #include "engine/actuation.h"
 #include "engine/arrow_factor.h"
+#include "engine/body_collision.h"
+#include "engine/contact_solver.h"
 #include "engine/crba.h"
+#include "engine/foot_collision.h"
 #include "engine/kinematics.h"
 #include "engine/rnea.h"
 
 namespace springbok::engine {
+namespace {
 
-void Integrate(const Model& model, Data* data) {
+// Semi-implicit Euler position update with the velocity v_pos (the new velocity, plus the
+// position-correction pseudo-velocity when contacts penetrate).
+void IntegratePositions(const Model& model, const VecV& v_pos, Data* data) {
   const double dt = model.options.dt;
   VecQ& q = data->q;
-  const VecV& v = data->v;
   const Eigen::Quaterniond quat(q[3], q[4], q[5], q[6]);
-  q.head<3>() += dt * (quat * Vec3(v.segment<3>(0)));
-  // Exponential map of the body angular velocity: quat <- quat * (cos(|w|dt/2), sin(|w|dt/2) w/|w|).
-  const Vec3 w = v.segment<3>(3);
+  q.head<3>() += dt * (quat * Vec3(v_pos.segment<3>(0)));
+  // Exponential map of the body angular velocity: quat <- quat * exp(w dt / 2).
+  const Vec3 w = v_pos.segment<3>(3);
   const double angle = w.norm() * dt;
   Eigen::Quaterniond dq = Eigen::Quaterniond::Identity();
   if (angle > 1e-12) dq = Eigen::Quaterniond(Eigen::AngleAxisd(angle, w / w.norm()));
@@ -30,49 +34,92 @@ void Integrate(const Model& model, Data* data) {
   q[4] = next.x();
   q[5] = next.y();
   q[6] = next.z();
-  q.tail<kNumJoints>() += dt * v.tail<kNumJoints>();
+  q.tail<kNumJoints>() += dt * v_pos.tail<kNumJoints>();
   data->time += dt;
 }
 
-void Step(const Model& model, Data* data) {
+void StepImpl(const Model& model, const terrains::Heightfield* terrain, Data* data) {
+  const double dt = model.options.dt;
   ForwardKinematics(model, data);
   BiasForces(model, data);
   MassMatrix(model, data);
 
+  data->contacts.Clear();
+  if (terrain != nullptr) {
+    CollideFeet(model, *terrain, *data, &data->contacts);
+    if (!model.collision_shapes.empty()) {
+      CollideBodies(model, *terrain, *data, data->collision_scratch.Get(model), &data->contacts);
+    }
+  }
+
   AffineJointTorque motor = PdMotorTorque(model, *data);
   const AffineJointTorque passive = PassiveTorque(model, *data);
 
-  // Solve (M + diag(slopes)) a = tau0 - bias. A joint whose implicit torque ends up beyond its
-  // limit is clamped there (explicit, no slope) and the system solved again; each pass clamps at
-  // least one more joint, so this ends within kNumJoints passes (in practice 0 or 1).
+  // External wrench on the base, from W into the base's generalised force (in B).
+  const Mat3& R_WB = data->X_WB[0].R;
+  Vec6 base_force;
+  base_force << R_WB.transpose() * data->external_force_W,
+      R_WB.transpose() * data->external_torque_W;
+
+  // Solve (M + diag(slopes)) a = tau0 - bias + J^T lambda / dt with the constraints. A joint whose
+  // implicit torque ends up beyond its limit is clamped there (explicit, no slope) and the step
+  // solved again; each pass clamps at least one more joint, so this ends within kNumJoints passes
+  // (in practice 0 or 1).
   VecV rhs;
+  VecV v_next;
   VecJ a_joint;
   for (int pass = 0; pass <= kNumJoints; ++pass) {
     if (!FactorMassMatrix(data->M, motor.slope + passive.slope, &data->factor)) {
       throw std::runtime_error("engine::Step: mass matrix is not positive definite");
     }
-    rhs.head<6>() = -data->bias.head<6>();
+    rhs.head<6>() = base_force - data->bias.head<6>();
     rhs.tail<kNumJoints>() = motor.tau0 + passive.tau0 - data->bias.tail<kNumJoints>();
-    data->vdot = SolveMassMatrix(data->factor, rhs);
-    a_joint = data->vdot.tail<kNumJoints>();
+    const VecV v_free = data->v + dt * SolveMassMatrix(data->factor, rhs);
+    BuildConstraints(model, v_free, data);
+    v_next = v_free;
+    if (data->solver.num_blocks > 0) {
+      v_next += SolveMassMatrix(data->factor, SolveConstraints(model, data));
+    }
+    a_joint = (v_next.tail<kNumJoints>() - data->v.tail<kNumJoints>()) / dt;
     const VecJ tau = motor.At(a_joint);
     bool clamped = false;
     for (int j = 0; j < kNumJoints; ++j) {
-      if (std::abs(tau[j]) > model.torque_limit[j]) {
-        motor.tau0[j] = std::copysign(model.torque_limit[j], tau[j]);
-        motor.slope[j] = 0.0;
-        clamped = true;
-      }
+      if (std::abs(tau[j]) <= motor.limit[j]) continue;
+      // The envelope for the direction the torque actually takes.
+      motor.limit[j] = AvailableTorque(model.torque_limit[j], model.velocity_limit[j],
+                                       data->v[6 + j], tau[j] >= 0.0 ? 1.0 : -1.0);
+      if (std::abs(tau[j]) <= motor.limit[j]) continue;
+      motor.tau0[j] = std::copysign(motor.limit[j], tau[j]);
+      motor.slope[j] = 0.0;
+      clamped = true;
     }
     if (!clamped) break;
   }
   data->tau_motor = motor.At(a_joint);
   data->tau_passive = passive.At(a_joint);
-  data->tau.head<6>().setZero();
+  data->tau.head<6>() = base_force;
   data->tau.tail<kNumJoints>() = data->tau_motor + data->tau_passive;
+  data->vdot = (v_next - data->v) / dt;
+  data->v = v_next;
 
-  data->v += model.options.dt * data->vdot;
-  Integrate(model, data);
+  // Penetration beyond the slop is removed through the positions only (split impulse).
+  VecV v_pos = data->v;
+  if (data->contacts.count > 0) {
+    const VecV pseudo = PositionCorrection(model, *data);
+    if (pseudo.squaredNorm() > 0.0) v_pos += SolveMassMatrix(data->factor, pseudo);
+  }
+  StoreContactResults(model, data);
+  IntegratePositions(model, v_pos, data);
+}
+
+}  // namespace
+
+void Integrate(const Model& model, Data* data) { IntegratePositions(model, data->v, data); }
+
+void Step(const Model& model, Data* data) { StepImpl(model, nullptr, data); }
+
+void Step(const Model& model, const terrains::Heightfield& terrain, Data* data) {
+  StepImpl(model, &terrain, data);
 }
 
 }  // namespace springbok::engine

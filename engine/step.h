@@ -3,6 +3,7 @@
 
 #include "engine/data.h"
 #include "engine/model.h"
+#include "terrains/heightfield.h"
 
 namespace springbok::engine {
 
@@ -11,13 +12,19 @@ namespace springbok::engine {
 /// += dt qd; advances data->time.
 void Integrate(const Model& model, Data* data);
 
-/// Advances data by one step of model.options.dt:
-///   ForwardKinematics -> BiasForces -> MassMatrix -> motor and passive torques (implicit PD and
-///   damping) -> factor M + dt Kd + dt^2 Kp -> vdot -> saturation check -> v += dt vdot ->
-///   Integrate.
-/// Inputs are data->q_target, qd_target and tau_feedforward. Afterwards data->tau_motor holds the
-/// motor torque that was applied (|tau| <= torque_limit), data->tau_passive the passive torque,
-/// and data->vdot the acceleration. Performs no heap allocation.
+/// Advances data by one step of model.options.dt on `terrain`:
+///   ForwardKinematics -> BiasForces -> MassMatrix -> collision (feet, bodies) -> motor and
+///   passive torques (implicit PD and damping) -> factor H = M + dt Kd + dt^2 Kp -> free velocity
+///   -> contacts and joint limits (engine/contact_solver.h) -> torque saturation check -> new
+///   velocity -> position correction (split) -> Integrate.
+/// Inputs are data->q_target, qd_target, tau_feedforward and the external wrench. Afterwards
+/// data->tau_motor holds the motor torque that was applied (within the torque-speed envelope of
+/// engine/actuation.h),
+/// data->tau_passive the passive torque, data->vdot the mean acceleration over the step and the
+/// contact results their forces. Performs no heap allocation on the common path (feet only).
+void Step(const Model& model, const terrains::Heightfield& terrain, Data* data);
+
+/// The same step with no terrain (free flight): joint limits only.
 void Step(const Model& model, Data* data);
 
 }  // namespace springbok::engine

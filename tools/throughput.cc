@@ -1,16 +1,17 @@
 #include "tools/throughput.h"
 
+#include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/parallel_for.h>
+#include <oneapi/tbb/task_arena.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <random>
 #include <stdexcept>
 
-#include <oneapi/tbb/global_control.h>
-#include <oneapi/tbb/parallel_for.h>
-#include <oneapi/tbb/task_arena.h>
-
 #include "engine/data.h"
+#include "engine/kinematics.h"
 #include "engine/step.h"
 
 namespace springbok::tools {
@@ -20,20 +21,49 @@ struct Robot {
   explicit Robot(const engine::Model& model, std::uint64_t seed) : data(model), rng(seed) {}
   engine::Data data;
   std::mt19937_64 rng;
+  double x = 0.0, y = 0.0;  // spawn spot
   int steps_since_target = 0;
   int steps_since_reset = 0;
+  int resets = 0;
 };
 
-void ResetStanding(const engine::Model& model, Robot* robot) {
-  robot->data = engine::Data(model);
-  robot->data.q[2] = 0.6;
+// Base height above the ground at which the standing robot's feet just touch it.
+double StandingHeight(const engine::Model& model) {
+  engine::Data d(model);
+  engine::ForwardKinematics(model, &d);
+  double lowest = 0.0;
+  for (const engine::Vec3& p : d.p_WF) lowest = std::min(lowest, p.z());
+  return model.foot_radius - lowest;
+}
+
+void ResetStanding(const engine::Model& model, const terrains::Heightfield& terrain,
+                   double stand_height, Robot* robot) {
+  // Keep the collision scratch: only the state is reset.
+  robot->data.q = engine::NeutralConfiguration();
+  robot->data.q.tail<engine::kNumJoints>() = model.q_stand;
+  double ground = terrain.Height(robot->x, robot->y);
+  for (const double dx : {-0.35, 0.35}) {
+    for (const double dy : {-0.25, 0.25}) {
+      ground = std::max(ground, terrain.Height(robot->x + dx, robot->y + dy));
+    }
+  }
+  robot->data.q[0] = robot->x;
+  robot->data.q[1] = robot->y;
+  robot->data.q[2] = ground + stand_height + 0.01;
+  robot->data.v.setZero();
+  robot->data.solver.num_previous = 0;
   robot->steps_since_reset = 0;
+}
+
+bool Fallen(const terrains::Heightfield& terrain, const engine::Data& d) {
+  const engine::Mat3 R = engine::BaseRotation(d.q);
+  return d.q[2] - terrain.Height(d.q[0], d.q[1]) < 0.2 || R(2, 2) < 0.5;
 }
 
 void SampleTargets(const engine::Model& model, Robot* robot) {
   for (int j = 0; j < engine::kNumJoints; ++j) {
-    const double lo = std::max(model.q_lower[j], model.q_stand[j] - 1.0);
-    const double hi = std::min(model.q_upper[j], model.q_stand[j] + 1.0);
+    const double lo = std::max(model.q_lower[j], model.q_stand[j] - 0.5);
+    const double hi = std::min(model.q_upper[j], model.q_stand[j] + 0.5);
     robot->data.q_target[j] = std::uniform_real_distribution<double>(lo, hi)(robot->rng);
   }
   robot->steps_since_target = 0;
@@ -42,15 +72,17 @@ void SampleTargets(const engine::Model& model, Robot* robot) {
 }  // namespace
 
 std::vector<ThroughputResult> MeasureThroughput(const engine::Model& model,
+                                                const terrains::Heightfield& terrain,
                                                 const ThroughputConfig& config) {
   if (config.robots < 1) throw std::invalid_argument("bench: robots must be >= 1");
   if (!(config.seconds > 0.0)) throw std::invalid_argument("bench: seconds must be > 0");
-  const int target_steps = std::max(1, static_cast<int>(std::lround(config.target_period /
-                                                                    model.options.dt)));
-  const int episode_steps = std::max(1, static_cast<int>(std::lround(config.episode_length /
-                                                                     model.options.dt)));
+  const int target_steps =
+      std::max(1, static_cast<int>(std::lround(config.target_period / model.options.dt)));
+  const int episode_steps =
+      std::max(1, static_cast<int>(std::lround(config.episode_length / model.options.dt)));
   // Each robot advances this many steps per parallel task, so scheduling costs stay negligible.
   constexpr int kStepsPerTask = 100;
+  const double stand_height = StandingHeight(model);
 
   std::vector<ThroughputResult> results;
   for (int threads : config.threads) {
@@ -58,9 +90,12 @@ std::vector<ThroughputResult> MeasureThroughput(const engine::Model& model,
     std::vector<Robot> robots;
     robots.reserve(config.robots);
     for (int i = 0; i < config.robots; ++i) {
-      robots.emplace_back(model, config.seed * 1000003 + static_cast<std::uint64_t>(i));
-      ResetStanding(model, &robots.back());
-      SampleTargets(model, &robots.back());
+      Robot& r = robots.emplace_back(model, config.seed * 1000003 + static_cast<std::uint64_t>(i));
+      const Eigen::Vector2d centre = 0.5 * (terrain.origin() + terrain.far_corner());
+      r.x = centre.x() + std::uniform_real_distribution<double>(-2.0, 2.0)(r.rng);
+      r.y = centre.y() + std::uniform_real_distribution<double>(-2.0, 2.0)(r.rng);
+      ResetStanding(model, terrain, stand_height, &r);
+      SampleTargets(model, &r);
     }
     oneapi::tbb::task_arena arena(threads);
     std::int64_t steps = 0;
@@ -71,9 +106,12 @@ std::vector<ThroughputResult> MeasureThroughput(const engine::Model& model,
         oneapi::tbb::parallel_for(0, config.robots, [&](int i) {
           Robot& r = robots[i];
           for (int s = 0; s < kStepsPerTask; ++s) {
-            if (r.steps_since_reset >= episode_steps) ResetStanding(model, &r);
+            if (r.steps_since_reset >= episode_steps || Fallen(terrain, r.data)) {
+              ResetStanding(model, terrain, stand_height, &r);
+              ++r.resets;
+            }
             if (r.steps_since_target >= target_steps) SampleTargets(model, &r);
-            engine::Step(model, &r.data);
+            engine::Step(model, terrain, &r.data);
             ++r.steps_since_target;
             ++r.steps_since_reset;
           }
@@ -88,6 +126,7 @@ std::vector<ThroughputResult> MeasureThroughput(const engine::Model& model,
     res.wall_seconds = elapsed;
     res.steps_per_second = static_cast<double>(steps) / elapsed;
     res.steps_per_second_per_thread = res.steps_per_second / threads;
+    for (const Robot& r : robots) res.resets += r.resets;
     results.push_back(res);
   }
   return results;

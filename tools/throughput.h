@@ -5,31 +5,36 @@
 #include <vector>
 
 #include "engine/model.h"
+#include "terrains/heightfield.h"
 
 namespace springbok::tools {
 
 struct ThroughputConfig {
   int robots = 256;                // robots stepped side by side
-  double seconds = 2.0;            // wall-clock budget per thread count (s)
+  double seconds = 1.0;            // wall-clock budget per thread count (s)
   std::vector<int> threads{1, 2};  // thread counts to measure
   double target_period = 0.02;     // random PD targets resampled every 20 ms of sim time
-  double episode_length = 1.0;     // robots are reset to standing after this much sim time (s)
+  double episode_length = 10.0;    // robots are reset to standing after this much sim time (s)
   std::uint64_t seed = 1;
 };
 
 struct ThroughputResult {
   int threads = 0;
-  std::int64_t steps = 0;        // physics steps taken over all robots
+  std::int64_t steps = 0;  // physics steps taken over all robots
   double wall_seconds = 0.0;
   double steps_per_second = 0.0;
   double steps_per_second_per_thread = 0.0;
+  std::int64_t resets = 0;  // falls and time-outs
 };
 
-/// Steps config.robots copies of `model` (in the air; contacts come with the terrain) under PD
-/// towards uniformly random targets within the joint limits (at most +-1 rad about the standing
-/// pose), for each thread count in config.threads, and returns the rates. Each robot has its own
-/// seeded random stream, so what is simulated does not depend on the thread count.
+/// Steps config.robots copies of `model` on `terrain`, each started standing at its own spot of the
+/// central 4 m x 4 m, under PD towards uniformly random targets within the joint limits (at most
+/// +-0.5 rad about the standing pose), resampled every target_period; a robot that falls (base
+/// within 0.2 m of the ground or tilted past 60 degrees) or reaches episode_length is reset to
+/// standing. Measures each thread count in config.threads and returns the rates. Each robot has
+/// its own seeded random stream, so what is simulated does not depend on the thread count.
 std::vector<ThroughputResult> MeasureThroughput(const engine::Model& model,
+                                                const terrains::Heightfield& terrain,
                                                 const ThroughputConfig& config);
 
 }  // namespace springbok::tools

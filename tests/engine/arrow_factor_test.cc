@@ -1,10 +1,10 @@
 // The arrow-structured factorisation against a dense Cholesky of the same matrix.
 #include "engine/arrow_factor.h"
 
-#include <random>
+#include <gtest/gtest.h>
 
 #include <Eigen/Cholesky>
-#include <gtest/gtest.h>
+#include <random>
 
 #include "engine/crba.h"
 #include "engine/kinematics.h"

@@ -1,10 +1,10 @@
 // RNEA, CRBA and ABA checked against each other on random states (as Pinocchio's tests do), and
 // against kinetic energy summed body by body.
-#include <random>
+#include <gtest/gtest.h>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
-#include <gtest/gtest.h>
+#include <random>
 
 #include "engine/aba.h"
 #include "engine/crba.h"

@@ -2,10 +2,10 @@
 // positions, body velocities against finite differences of the poses.
 #include "engine/kinematics.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "engine/step.h"
 #include "robots/anymal_c.h"

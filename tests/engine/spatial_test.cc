@@ -1,9 +1,9 @@
 // Spatial algebra against its 6x6 matrix definitions (Featherstone 2008, ch. 2).
 #include "engine/spatial.h"
 
-#include <random>
-
 #include <gtest/gtest.h>
+
+#include <random>
 
 namespace springbok::engine {
 namespace {

@@ -2,11 +2,11 @@
 // torque saturation and the absence of heap allocation.
 #include "engine/step.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <cstdio>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "engine/aba.h"
 #include "engine/actuation.h"
@@ -45,9 +45,12 @@ Vec3 CentreOfMass(const Model& model, Data* data) {
   return c / model.TotalMass();
 }
 
-// A free-floating robot: no gravity, no actuation, no damping.
+// A free-floating robot: no gravity, no actuation, no damping, and joint limits out of reach
+// (a limit is an inelastic one-sided constraint, not part of what is conserved).
 Model FreeFloating(double dt) {
   Model model = robots::AnymalC();
+  model.q_lower.setConstant(-1e3);
+  model.q_upper.setConstant(1e3);
   model.options.gravity.setZero();
   model.options.dt = dt;
   model.actuator.kp.setZero();
@@ -228,6 +231,32 @@ TEST(StepTest, MotorTorqueSaturatesAtLimit) {
     for (int j = 0; j < kNumJoints; ++j) {
       EXPECT_LE(std::abs(data.tau_motor[j]), model.torque_limit[j] * (1.0 + 1e-12));
     }
+  }
+}
+
+// The torque-speed envelope: a joint driven in the direction it already turns at half its
+// velocity limit gets at most half the torque; braking gets all of it; at the velocity limit a
+// driving joint gets none.
+TEST(StepTest, MotorTorqueFollowsTorqueSpeedEnvelope) {
+  Model model = robots::AnymalC();
+  model.options.gravity.setZero();
+  const double limit = model.torque_limit[2], vmax = model.velocity_limit[2];
+  EXPECT_DOUBLE_EQ(AvailableTorque(limit, vmax, 0.5 * vmax, 1.0), 0.5 * limit);
+  EXPECT_DOUBLE_EQ(AvailableTorque(limit, vmax, 0.5 * vmax, -1.0), limit);
+  EXPECT_DOUBLE_EQ(AvailableTorque(limit, vmax, 1.2 * vmax, 1.0), 0.0);
+  for (const double direction : {1.0, -1.0}) {
+    Data data(model);
+    data.v[6 + 2] = direction * 0.5 * vmax;  // LF_KFE turning
+    data.q_target = data.q.tail<kNumJoints>();
+    data.q_target[2] += direction * 3.0;  // and asked for 240 N m further the same way
+    Step(model, &data);
+    EXPECT_NEAR(data.tau_motor[2], direction * 0.5 * limit, 1e-9);
+    data = Data(model);
+    data.v[6 + 2] = -direction * 0.5 * vmax;  // turning the other way: braking
+    data.q_target = data.q.tail<kNumJoints>();
+    data.q_target[2] += direction * 3.0;
+    Step(model, &data);
+    EXPECT_NEAR(data.tau_motor[2], direction * limit, 1e-9);
   }
 }
 

@@ -2,12 +2,12 @@
 // foot positions, mass matrix and bias forces.
 #include "robots/anymal_c.h"
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <random>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "engine/crba.h"
 #include "engine/kinematics.h"
@@ -43,7 +43,8 @@ TEST_F(AnymalCTest, TotalMassMatchesReference) {
   EXPECT_NEAR(model_.TotalMass(), 52.1, 0.05);
   EXPECT_NEAR(model_.TotalMass(), dart_.TotalMass(), 1e-9);
   EXPECT_EQ(dart_.NumDofs(), kNv);
-  for (int j = 0; j < kNumJoints; ++j) EXPECT_EQ(model_.joint_names[j], testing::AnymalJointNames()[j]);
+  for (int j = 0; j < kNumJoints; ++j)
+    EXPECT_EQ(model_.joint_names[j], testing::AnymalJointNames()[j]);
 }
 
 // Check 6b: foot sphere centres in the standing pose within 1 mm of DART's (in fact to 1e-9).
@@ -79,8 +80,8 @@ TEST_F(AnymalCTest, MassMatrixAndBiasMatchDart) {
     SetDartState();
     const std::vector<double> M_dart = dart_.MassMatrix();
     const std::vector<double> b_dart = dart_.BiasForces();
-    const engine::MatV M = Eigen::Map<const Eigen::Matrix<double, kNv, kNv, Eigen::RowMajor>>(
-        M_dart.data());
+    const engine::MatV M =
+        Eigen::Map<const Eigen::Matrix<double, kNv, kNv, Eigen::RowMajor>>(M_dart.data());
     const engine::VecV b = Eigen::Map<const engine::VecV>(b_dart.data());
     worst_M = std::max(worst_M, (data_.M - M).norm() / M.norm());
     worst_b = std::max(worst_b, (data_.bias - b).norm() / b.norm());

@@ -1,15 +1,14 @@
 #include "tests/robots/dart_reference.h"
 
+#include <dart/dynamics/BodyNode.hpp>
+#include <dart/dynamics/FreeJoint.hpp>
+#include <dart/dynamics/Skeleton.hpp>
+#include <dart/utils/urdf/DartLoader.hpp>
 #include <fstream>
 #include <iostream>
 #include <regex>
 #include <sstream>
 #include <stdexcept>
-
-#include <dart/dynamics/BodyNode.hpp>
-#include <dart/dynamics/FreeJoint.hpp>
-#include <dart/dynamics/Skeleton.hpp>
-#include <dart/utils/urdf/DartLoader.hpp>
 
 namespace springbok::testing {
 
@@ -51,8 +50,8 @@ DartReference::DartReference(const std::string& urdf_path) : impl_(std::make_uni
     if ((*it)[3].str().find("<inertial>") != std::string::npos) continue;
     dart::dynamics::BodyNode* body = skel->getBodyNode((*it)[1].str());
     if (body != nullptr) {
-      body->setInertia(dart::dynamics::Inertia(0.0, Eigen::Vector3d::Zero(),
-                                               Eigen::Matrix3d::Zero()));
+      body->setInertia(
+          dart::dynamics::Inertia(0.0, Eigen::Vector3d::Zero(), Eigen::Matrix3d::Zero()));
     }
   }
   std::cerr.rdbuf(cerr_buffer);

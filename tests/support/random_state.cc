@@ -1,10 +1,9 @@
 #include "tests/support/random_state.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <numbers>
-
-#include <Eigen/Geometry>
 
 namespace springbok::testing {
 namespace {

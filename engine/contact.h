@@ -1,0 +1,95 @@
+// Contacts between the robot and the terrain: what collision detection finds and the contact
+// solver resolves. Fixed capacity, so a step never allocates for them.
+#pragma once
+
+#include <array>
+
+#include "engine/model.h"
+#include "engine/spatial.h"
+
+namespace springbok::engine {
+
+/// Most contacts one robot can have in a step (4 feet plus bodies touching the ground). Contacts
+/// beyond it are dropped, deepest kept, and counted in ContactSet::dropped.
+inline constexpr int kMaxContacts = 24;
+
+/// One point contact between a robot body and the terrain.
+struct Contact {
+  int body = 0;              // body index of the robot point (the shank for a foot)
+  int leg = -1;              // leg of a foot-sphere contact; -1 for a body-shape contact
+  int shape = -1;            // index into Model::collision_shapes; -1 for a foot sphere
+  Vec3 p_W = Vec3::Zero();   // contact point on the robot's surface (its deepest point), in W
+  Vec3 n_W = Vec3::UnitZ();  // unit normal from the terrain into the robot, in W
+  double depth = 0.0;        // penetration depth along n_W (m); > 0 overlapping, <= 0 a gap
+                             // within the detection margin
+};
+
+/// The contacts of one robot in one step.
+struct ContactSet {
+  std::array<Contact, kMaxContacts> contacts;
+  int count = 0;
+  int dropped = 0;  // contacts that did not fit (the shallowest are dropped)
+
+  void Clear() {
+    count = 0;
+    dropped = 0;
+  }
+  /// Adds c; when full, replaces the shallowest stored contact if c is deeper.
+  void Add(const Contact& c);
+};
+
+/// One block of the contact solver: a contact (3 rows: normal, tangent 1, tangent 2, in that
+/// order) or a joint limit (1 row). Its rows are J = [Jb (base columns), Jl (the leg's three
+/// joint columns)], so that with the arrow factorisation of H = M + diag (engine/data.h)
+///   J_i H^-1 J_j^T = W_i^T W_j + [leg_i == leg_j] K_i Jl_j^T,
+///   W_i = L^-1 (Jb_i - Jl_i E_l)^T, K_i = Jl_i D_l^-1, E_l = D_l^-1 B_l^T, S = L L^T.
+struct ConstraintBlock {
+  int rows = 3;      // 3 for a contact, 1 for a joint limit (only the first `rows` rows are used)
+  int leg = -1;      // leg whose joints the rows touch; -1 if they touch only the base
+  int contact = -1;  // index into the ContactSet, -1 for a joint limit
+  int joint = -1;    // the limited joint, -1 for a contact
+  double mu = 0.0;   // friction coefficient (contacts)
+  double target = 0.0;  // lower bound of the normal (or joint-limit) velocity (m/s or rad/s)
+  Mat3 frame = Mat3::Identity();  // rows: n, t1, t2 in W (contacts)
+  Eigen::Matrix<double, 3, 6> Jb = Eigen::Matrix<double, 3, 6>::Zero();
+  Mat3 Jl = Mat3::Zero();
+  Eigen::Matrix<double, 6, 3> W = Eigen::Matrix<double, 6, 3>::Zero();
+  Mat3 K = Mat3::Zero();
+  Mat3 G = Mat3::Identity();      // diagonal Delassus block J_i H^-1 J_i^T
+  Mat3 G_inv = Mat3::Identity();  // its inverse (contacts), for the sticking solve
+  Eigen::Vector2d slip_direction = Eigen::Vector2d::UnitX();  // unit slip in (t1, t2), last slide
+  bool sliding = false;        // slid in the last sweep (slip_direction is a warm start)
+  Vec3 c_free = Vec3::Zero();  // constraint-space velocity without any impulse
+  Vec3 lambda = Vec3::Zero();  // impulse (N s or N m s)
+};
+
+inline constexpr int kMaxConstraints = kMaxContacts + kNumJoints;
+
+/// Buffers of the contact solver, one per robot (inside Data).
+struct ContactSolverWorkspace {
+  std::array<ConstraintBlock, kMaxConstraints> blocks;
+  int num_blocks = 0;
+  Vec6 w = Vec6::Zero();         // sum_i W_i lambda_i
+  std::array<Vec3, kNumLegs> y;  // sum_{i in leg l} Jl_i^T lambda_i
+  // Warm start: last step's contacts and their impulses in W.
+  std::array<Contact, kMaxContacts> previous;
+  std::array<Vec3, kMaxContacts> previous_impulse_W;
+  int num_previous = 0;
+  int iterations = 0;     // Gauss-Seidel sweeps used in the last step
+  double residual = 0.0;  // largest impulse change in the last sweep (N s)
+};
+
+inline void ContactSet::Add(const Contact& c) {
+  if (count < kMaxContacts) {
+    contacts[count++] = c;
+    return;
+  }
+  ++dropped;
+  int shallowest = 0;
+  for (int i = 1; i < count; ++i) {
+    if (contacts[i].depth < contacts[shallowest].depth) shallowest = i;
+  }
+  if (c.depth > contacts[shallowest].depth) contacts[shallowest] = c;
+}
+
+}  // namespace springbok::engine

@@ -1,0 +1,372 @@
+#include "engine/contact_solver.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "engine/arrow_factor.h"
+
+namespace springbok::engine {
+namespace {
+
+using Mat36 = Eigen::Matrix<double, 3, 6>;
+
+int LegOfBody(int body) { return body == 0 ? -1 : LegOfJoint(body - 1); }
+
+// Rows n, t1, t2 of a right-handed contact frame with normal n.
+Mat3 ContactFrame(const Vec3& n) {
+  const Vec3 helper = std::abs(n.x()) < 0.57 ? Vec3::UnitX() : Vec3::UnitY();
+  const Vec3 t1 = n.cross(helper).normalized();
+  Mat3 frame;
+  frame.row(0) = n;
+  frame.row(1) = t1;
+  frame.row(2) = n.cross(t1);
+  return frame;
+}
+
+// Completes a block whose Jb, Jl, leg and rows are set: W, K, G and c_free.
+void FinishBlock(const ArrowFactor& factor, const VecV& v_free, ConstraintBlock* blk) {
+  Mat36 Y = blk->Jb;
+  if (blk->leg >= 0) {
+    // E_l = D_l^-1 B_l^T = (B_l D_l^-1)^T.
+    Y.noalias() -= blk->Jl * factor.B_D_inv[blk->leg].transpose();
+    blk->K.noalias() = blk->Jl * factor.D_inv[blk->leg];
+  } else {
+    blk->K.setZero();
+  }
+  blk->W = factor.schur.matrixL().solve(Mat36(Y).transpose());
+  blk->G.noalias() = blk->W.transpose() * blk->W;
+  if (blk->leg >= 0) blk->G.noalias() += blk->K * blk->Jl.transpose();
+  if (blk->rows == 3) blk->G_inv = blk->G.inverse();
+  blk->sliding = false;
+  blk->c_free.noalias() = blk->Jb * v_free.head<6>();
+  if (blk->leg >= 0) blk->c_free.noalias() += blk->Jl * v_free.segment<3>(6 + 3 * blk->leg);
+}
+
+// Constraint-space velocity of block i under the current impulses of all blocks.
+Vec3 BlockVelocity(const ContactSolverWorkspace& ws, const ConstraintBlock& blk) {
+  Vec3 c = blk.c_free;
+  c.noalias() += blk.W.transpose() * ws.w;
+  if (blk.leg >= 0) c.noalias() += blk.K * ws.y[blk.leg];
+  return c;
+}
+
+// Sliding on the cone edge lambda = lambda_n (1, -mu u), u = (cos theta, sin theta) the slip
+// direction: lambda_n follows from the normal row (c_n = target),
+//   g(u) = G_nn - mu G_nt . u,  lambda_n = (target - c0_n) / g,
+// and the slip is s(u) = c0_t + lambda_n (G_tn - mu G_tt u). The solution has s parallel to u
+// with s . u >= 0: a root of the misalignment f(theta) = u_perp . s, found by Newton's method
+// with the analytic derivative
+//   f' = -u . s + u_perp . s',  s' = lambda_n' (G_tn - mu G_tt u) - mu lambda_n G_tt u_perp,
+//   lambda_n' = -lambda_n g' / g,  g' = -mu G_nt . u_perp.
+struct SlideEval {
+  double f = 0.0, df = 0.0, lambda_n = 0.0, along = 0.0;  // along = s . u
+  bool valid = false;
+};
+
+SlideEval EvaluateSlide(const Mat3& G, const Vec3& c0, double target, double mu,
+                        const Eigen::Vector2d& u) {
+  SlideEval out;
+  const Eigen::Vector2d u_perp(-u.y(), u.x());
+  const Eigen::Vector2d g_nt(G(0, 1), G(0, 2));
+  const Eigen::Vector2d g_tn(G(1, 0), G(2, 0));
+  const Eigen::Matrix2d G_tt = G.bottomRightCorner<2, 2>();
+  const double g = G(0, 0) - mu * g_nt.dot(u);
+  if (!(g > 0.0)) return out;
+  out.lambda_n = (target - c0.x()) / g;
+  const double dg = -mu * g_nt.dot(u_perp);
+  const double dlambda_n = -out.lambda_n * dg / g;
+  const Eigen::Vector2d push = g_tn - mu * G_tt * u;
+  const Eigen::Vector2d s = c0.tail<2>() + out.lambda_n * push;
+  const Eigen::Vector2d ds = dlambda_n * push - mu * out.lambda_n * (G_tt * u_perp);
+  out.f = u_perp.dot(s);
+  out.df = -u.dot(s) + u_perp.dot(ds);
+  out.along = u.dot(s);
+  out.valid = out.lambda_n >= 0.0;
+  return out;
+}
+
+Vec3 SlidingImpulse(double lambda_n, double mu, const Eigen::Vector2d& u) {
+  return Vec3(lambda_n, -mu * lambda_n * u.x(), -mu * lambda_n * u.y());
+}
+
+Eigen::Vector2d UnitAt(double theta) { return {std::cos(theta), std::sin(theta)}; }
+
+// The exact impulse of one contact given c0, its velocity without its own impulse; updates the
+// block's slip warm start.
+Vec3 SolveContact(const Vec3& c0, ConstraintBlock* blk) {
+  const Mat3& G = blk->G;
+  const double target = blk->target, mu = blk->mu;
+  const bool was_sliding = blk->sliding;
+  blk->sliding = false;
+  if (c0.x() >= target) return Vec3::Zero();  // separates (or closes no faster than allowed)
+  // Sticking: c = (target, 0, 0).
+  const Vec3 stick = blk->G_inv * (Vec3(target, 0.0, 0.0) - c0);
+  if (stick.x() >= 0.0 && stick.tail<2>().norm() <= mu * stick.x()) return stick;
+  const double ln0 = (target - c0.x()) / G(0, 0);
+  if (mu <= 0.0) return Vec3(std::max(0.0, ln0), 0.0, 0.0);
+
+  // Sliding. Newton from the last sweep's slip direction, or from the slip of a frictionless
+  // push, turning u by atan(step) per iteration (no trigonometry); then, if Newton does not
+  // settle, a bracketed bisection over the circle.
+  Eigen::Vector2d u = blk->slip_direction;
+  if (!was_sliding) {
+    const Eigen::Vector2d s0 = c0.tail<2>() + ln0 * Eigen::Vector2d(G(1, 0), G(2, 0));
+    const double norm = s0.norm();
+    u = norm > 0.0 ? Eigen::Vector2d(s0 / norm) : Eigen::Vector2d::UnitX();
+  }
+  for (int it = 0; it < 20; ++it) {
+    const SlideEval e = EvaluateSlide(G, c0, target, mu, u);
+    if (!e.valid || e.df == 0.0) break;
+    const double step = std::clamp(-e.f / e.df, -0.5, 0.5);
+    u = (u + step * Eigen::Vector2d(-u.y(), u.x())).normalized();
+    if (std::abs(step) < 1e-10) {
+      const SlideEval done = EvaluateSlide(G, c0, target, mu, u);
+      if (!done.valid || done.along < 0.0) break;
+      blk->sliding = true;
+      blk->slip_direction = u;
+      return SlidingImpulse(done.lambda_n, mu, u);
+    }
+  }
+  constexpr int kGrid = 32;
+  double prev_theta = -std::numbers::pi;
+  SlideEval prev = EvaluateSlide(G, c0, target, mu, UnitAt(prev_theta));
+  for (int k = 1; k <= kGrid; ++k) {
+    const double th = -std::numbers::pi + 2.0 * std::numbers::pi * k / kGrid;
+    const SlideEval cur = EvaluateSlide(G, c0, target, mu, UnitAt(th));
+    if (cur.valid && prev.valid && (cur.f > 0.0) != (prev.f > 0.0)) {
+      double lo = prev_theta, hi = th;
+      const bool lo_positive = prev.f > 0.0;
+      for (int it = 0; it < 60; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        if ((EvaluateSlide(G, c0, target, mu, UnitAt(mid)).f > 0.0) == lo_positive) {
+          lo = mid;
+        } else {
+          hi = mid;
+        }
+      }
+      const double root = 0.5 * (lo + hi);
+      const SlideEval e = EvaluateSlide(G, c0, target, mu, UnitAt(root));
+      if (e.valid && e.along >= 0.0) {
+        blk->sliding = true;
+        blk->slip_direction = UnitAt(root);
+        return SlidingImpulse(e.lambda_n, mu, UnitAt(root));
+      }
+    }
+    prev_theta = th;
+    prev = cur;
+  }
+  // Degenerate (no consistent slip direction): push along the normal only.
+  return Vec3(std::max(0.0, ln0), 0.0, 0.0);
+}
+
+// Applies the change delta of block blk's impulse to the accumulated velocities.
+void Accumulate(const ConstraintBlock& blk, const Vec3& delta, ContactSolverWorkspace* ws) {
+  ws->w.noalias() += blk.W * delta;
+  if (blk.leg >= 0) ws->y[blk.leg].noalias() += blk.Jl.transpose() * delta;
+}
+
+// Generalised impulse J^T lambda of the given per-block impulses.
+VecV GeneralisedImpulse(const ContactSolverWorkspace& ws,
+                        const std::array<Vec3, kMaxConstraints>& lambda) {
+  VecV out = VecV::Zero();
+  for (int i = 0; i < ws.num_blocks; ++i) {
+    const ConstraintBlock& blk = ws.blocks[i];
+    out.head<6>().noalias() += blk.Jb.transpose() * lambda[i];
+    if (blk.leg >= 0) out.segment<3>(6 + 3 * blk.leg).noalias() += blk.Jl.transpose() * lambda[i];
+  }
+  return out;
+}
+
+}  // namespace
+
+void PointJacobian(const Model& model, const Data& data, int body, const Vec3& p_W,
+                   Eigen::Matrix<double, 3, 6>* Jb, Mat3* Jl) {
+  const Transform& X_WB = data.X_WB[0];
+  Jb->leftCols<3>() = X_WB.R;
+  Jb->rightCols<3>() = -Skew(p_W - X_WB.p) * X_WB.R;
+  Jl->setZero();
+  if (body == 0) return;
+  const int leg = LegOfBody(body);
+  for (int b = 1 + kJointsPerLeg * leg; b <= body; ++b) {
+    const Transform& X_Wk = data.X_WB[b];
+    Jl->col(b - 1 - kJointsPerLeg * leg) = (X_Wk.R * model.joint_axis[b - 1]).cross(p_W - X_Wk.p);
+  }
+}
+
+void BuildConstraints(const Model& model, const VecV& v_free, Data* data) {
+  ContactSolverWorkspace& ws = data->solver;
+  const double dt = model.options.dt;
+  ws.num_blocks = 0;
+  ws.w.setZero();
+  for (Vec3& y : ws.y) y.setZero();
+
+  for (int c = 0; c < data->contacts.count; ++c) {
+    const Contact& contact = data->contacts.contacts[c];
+    ConstraintBlock& blk = ws.blocks[ws.num_blocks++];
+    blk.rows = 3;
+    blk.contact = c;
+    blk.joint = -1;
+    blk.leg = LegOfBody(contact.body);
+    blk.mu = contact.leg >= 0 ? data->foot_friction[contact.leg] : data->body_friction;
+    // A gap may close within the step, no faster; overlap may not grow (its removal is the
+    // position correction's job, which adds no kinetic energy).
+    blk.target = contact.depth < 0.0 ? contact.depth / dt : 0.0;
+    blk.frame = ContactFrame(contact.n_W);
+    Mat36 Jb;
+    Mat3 Jl;
+    PointJacobian(model, *data, contact.body, contact.p_W, &Jb, &Jl);
+    blk.Jb.noalias() = blk.frame * Jb;
+    blk.Jl.noalias() = blk.frame * Jl;
+    FinishBlock(data->factor, v_free, &blk);
+    // Warm start from the nearest previous contact of the same feature.
+    blk.lambda.setZero();
+    double best = 0.02;  // m
+    for (int p = 0; p < ws.num_previous; ++p) {
+      const Contact& prev = ws.previous[p];
+      if (prev.body != contact.body || prev.leg != contact.leg || prev.shape != contact.shape) {
+        continue;
+      }
+      const double d = (prev.p_W - contact.p_W).norm();
+      if (d < best) {
+        best = d;
+        blk.lambda = blk.frame * ws.previous_impulse_W[p];
+      }
+    }
+  }
+
+  // Joint limits: one-sided, active when the free motion would cross the limit this step.
+  for (int j = 0; j < kNumJoints && ws.num_blocks < kMaxConstraints; ++j) {
+    const double q = data->q[7 + j];
+    const double q_next = q + dt * v_free[6 + j];
+    const bool lower = q_next < model.q_lower[j];
+    const bool upper = q_next > model.q_upper[j];
+    if (!lower && !upper) continue;
+    ConstraintBlock& blk = ws.blocks[ws.num_blocks++];
+    const double sign = lower ? 1.0 : -1.0;  // row sign * qd >= target
+    blk.rows = 1;
+    blk.contact = -1;
+    blk.joint = j;
+    blk.leg = LegOfJoint(j);
+    blk.mu = 0.0;
+    const double gap = sign * ((lower ? model.q_lower[j] : model.q_upper[j]) - q);  // <= 0 inside
+    blk.target = gap <= 0.0 ? gap / dt : model.options.penetration_recovery * gap / dt;
+    blk.Jb.setZero();
+    blk.Jl.setZero();
+    blk.Jl(0, j % kJointsPerLeg) = sign;
+    FinishBlock(data->factor, v_free, &blk);
+    blk.lambda.setZero();
+  }
+
+  // Seed the accumulated velocities with the warm-start impulses.
+  for (int i = 0; i < ws.num_blocks; ++i) Accumulate(ws.blocks[i], ws.blocks[i].lambda, &ws);
+}
+
+VecV SolveConstraints(const Model& model, Data* data) {
+  ContactSolverWorkspace& ws = data->solver;
+  ws.iterations = 0;
+  ws.residual = 0.0;
+  if (ws.num_blocks == 0) return VecV::Zero();
+  for (int sweep = 0; sweep < model.options.contact_iterations; ++sweep) {
+    double largest = 0.0;
+    for (int i = 0; i < ws.num_blocks; ++i) {
+      ConstraintBlock& blk = ws.blocks[i];
+      const Vec3 c = BlockVelocity(ws, blk);
+      Vec3 next;
+      if (blk.rows == 3) {
+        const Vec3 c0 = c - blk.G * blk.lambda;
+        next = SolveContact(c0, &blk);
+      } else {
+        const double c0 = c.x() - blk.G(0, 0) * blk.lambda.x();
+        next = Vec3(std::max(0.0, (blk.target - c0) / blk.G(0, 0)), 0.0, 0.0);
+      }
+      const Vec3 delta = next - blk.lambda;
+      Accumulate(blk, delta, &ws);
+      blk.lambda = next;
+      largest = std::max(largest, delta.cwiseAbs().maxCoeff());
+    }
+    ws.iterations = sweep + 1;
+    ws.residual = largest;
+    if (largest <= model.options.contact_tolerance) break;
+  }
+  std::array<Vec3, kMaxConstraints> lambda;
+  for (int i = 0; i < ws.num_blocks; ++i) lambda[i] = ws.blocks[i].lambda;
+  return GeneralisedImpulse(ws, lambda);
+}
+
+VecV PositionCorrection(const Model& model, const Data& data) {
+  const ContactSolverWorkspace& ws = data.solver;
+  const double slop = model.options.penetration_slop;
+  const double dt = model.options.dt;
+  // Normal rows only: a small Gauss-Seidel on the scalar Delassus entries with the same
+  // structure, lambda_p >= 0, target normal pseudo-velocity recovery * (depth - slop) / dt.
+  std::array<double, kMaxConstraints> target;
+  bool any = false;
+  for (int i = 0; i < ws.num_blocks; ++i) {
+    const ConstraintBlock& blk = ws.blocks[i];
+    target[i] = 0.0;
+    if (blk.contact < 0) continue;
+    const double excess = data.contacts.contacts[blk.contact].depth - slop;
+    if (excess > 0.0) {
+      target[i] = model.options.penetration_recovery * excess / dt;
+      any = true;
+    }
+  }
+  if (!any) return VecV::Zero();
+  std::array<Vec3, kMaxConstraints> lambda;
+  Vec6 w = Vec6::Zero();
+  std::array<Vec3, kNumLegs> y;
+  for (Vec3& v : y) v.setZero();
+  for (int i = 0; i < ws.num_blocks; ++i) lambda[i].setZero();
+  for (int sweep = 0; sweep < model.options.contact_iterations; ++sweep) {
+    double largest = 0.0;
+    for (int i = 0; i < ws.num_blocks; ++i) {
+      const ConstraintBlock& blk = ws.blocks[i];
+      if (blk.contact < 0) continue;
+      double c = blk.W.col(0).dot(w);
+      if (blk.leg >= 0) c += blk.K.row(0).dot(y[blk.leg]);
+      const double c0 = c - blk.G(0, 0) * lambda[i].x();
+      const double next = std::max(0.0, (target[i] - c0) / blk.G(0, 0));
+      const double delta = next - lambda[i].x();
+      w.noalias() += blk.W.col(0) * delta;
+      if (blk.leg >= 0) y[blk.leg].noalias() += blk.Jl.row(0).transpose() * delta;
+      lambda[i].x() = next;
+      largest = std::max(largest, std::abs(delta));
+    }
+    if (largest <= model.options.contact_tolerance) break;
+  }
+  return GeneralisedImpulse(ws, lambda);
+}
+
+void StoreContactResults(const Model& model, Data* data) {
+  ContactSolverWorkspace& ws = data->solver;
+  const double inv_dt = 1.0 / model.options.dt;
+  for (int l = 0; l < kNumLegs; ++l) {
+    data->foot_force_W[l].setZero();
+    data->foot_contact[l] = false;
+  }
+  for (Vec3& f : data->body_contact_force_W) f.setZero();
+  data->joint_limit_torque.setZero();
+  ws.num_previous = 0;
+  for (int i = 0; i < ws.num_blocks; ++i) {
+    const ConstraintBlock& blk = ws.blocks[i];
+    if (blk.contact < 0) {
+      data->joint_limit_torque[blk.joint] =
+          blk.Jl(0, blk.joint % kJointsPerLeg) * blk.lambda.x() * inv_dt;
+      continue;
+    }
+    const Contact& contact = data->contacts.contacts[blk.contact];
+    const Vec3 impulse_W = blk.frame.transpose() * blk.lambda;
+    data->contact_force_W[blk.contact] = impulse_W * inv_dt;
+    data->body_contact_force_W[contact.body] += impulse_W * inv_dt;
+    if (contact.leg >= 0) {
+      data->foot_force_W[contact.leg] += impulse_W * inv_dt;
+      data->foot_contact[contact.leg] = data->foot_contact[contact.leg] || blk.lambda.x() > 0.0;
+    }
+    ws.previous[ws.num_previous] = contact;
+    ws.previous_impulse_W[ws.num_previous] = impulse_W;
+    ++ws.num_previous;
+  }
+}
+
+}  // namespace springbok::engine

@@ -1,0 +1,39 @@
+// Hard contacts and joint limits as velocity-level constraints, solved block by block in
+// Gauss-Seidel sweeps with an exact Coulomb cone per contact (after Hwangbo et al., "Per-Contact
+// Iteration Method for Solving Contact Dynamics", RA-L 2018), warm-started from the last step.
+#pragma once
+
+#include "engine/contact.h"
+#include "engine/data.h"
+#include "engine/model.h"
+
+namespace springbok::engine {
+
+/// Linear velocity Jacobian of the point p_W fixed to body b, in W: v_p = Jb v[0:6] + Jl
+/// v[6+3l : 9+3l], l the body's leg (Jl = 0 for the base). Needs ForwardKinematics.
+void PointJacobian(const Model& model, const Data& data, int body, const Vec3& p_W,
+                   Eigen::Matrix<double, 3, 6>* Jb, Mat3* Jl);
+
+/// Fills data->solver.blocks from data->contacts (one 3-row block each) and from the joints whose
+/// free motion v_free would cross a position limit within the step (one 1-row block each), with
+/// their Delassus terms from data->factor (the factorisation of the step's H) and warm-start
+/// impulses from the previous step's contacts.
+void BuildConstraints(const Model& model, const VecV& v_free, Data* data);
+
+/// Gauss-Seidel over the blocks until no impulse changes by more than
+/// model.options.contact_tolerance (or contact_iterations sweeps). Each contact gets the exact
+/// solution of its own 3x3 problem given the others: no impulse if it separates, else sticking if
+/// that stays inside the cone |lambda_t| <= mu lambda_n, else sliding on the cone with the
+/// friction opposing the slip. Returns the generalised impulse J^T lambda (kNv x 1).
+VecV SolveConstraints(const Model& model, Data* data);
+
+/// Generalised pseudo-impulse that pushes penetrating contacts out by penetration_recovery of
+/// their depth beyond penetration_slop (normal rows only, split from the velocities so that no
+/// kinetic energy is added). Returns J_n^T lambda_p (kNv x 1), zero when nothing penetrates.
+VecV PositionCorrection(const Model& model, const Data& data);
+
+/// Records this step's contacts and impulses for the next step's warm start, and the contact
+/// forces (impulse / dt) per contact, per foot and per body in data.
+void StoreContactResults(const Model& model, Data* data);
+
+}  // namespace springbok::engine

@@ -1,0 +1,62 @@
+// Foot spheres against the heightfield, analytically: the nearest point of the terrain surface to
+// each foot centre, and one contact per foot closer than the detection margin.
+//
+// Surface model. The terrain is the solid S = {(x, y, z) : z <= Height(x, y)} of
+// terrains::Heightfield (border continued by clamping, as Height() does). Its boundary is made of
+//   - top patches: the bilinear patch of each smooth cell (the same function as Height(), not a
+//     triangulation, so a surface point found here satisfies z = Height(x, y) to rounding), and
+//     the flat top of each blocky cell;
+//   - vertical walls on the cell edges where neighbouring cells disagree: between the two cells'
+//     edge height lines (a blocky top, a bilinear edge, or one of each).
+// Distances are measured to this boundary in 3D, so a foot against a stair riser gets a
+// horizontal normal, one over a step edge the rounded-edge normal, and one inside a block is
+// pushed out the shortest way (through a wall or the top).
+#pragma once
+
+#include "engine/contact.h"
+#include "engine/data.h"
+#include "engine/model.h"
+#include "engine/spatial.h"
+#include "terrains/heightfield.h"
+
+namespace springbok::engine {
+
+/// The terrain point nearest to a query point, with its signed distance.
+struct TerrainProximity {
+  double distance = 0.0;     // signed distance from the query point to the surface (m): > 0 above
+                             // (outside the terrain), < 0 inside it
+  Vec3 p_W = Vec3::Zero();   // nearest surface point, in W (m)
+  Vec3 n_W = Vec3::UnitZ();  // unit normal at p_W pointing out of the terrain, in W; for a point
+                             // off the surface, parallel to the query point minus p_W
+};
+
+/// Signed distance from p_W [m, W] to the terrain surface (see the file comment) and the nearest
+/// surface point, over every cell within the search radius of p_W (so any foot-radius to
+/// cell-size ratio is handled): `max_distance` >= 0 [m] for a point above the terrain; for a
+/// point inside, its vertical depth under Height(), capped at max(max_distance, 4 cell sizes).
+/// Exact whenever the nearest point is within that radius; otherwise the result is still a
+/// surface point, at least max_distance away (inside deeper than the cap: the nearest point
+/// within the cap, at worst straight up).
+/// Smooth cells: the closest point on the true bilinear patch by projected Newton from the
+/// vertical projection (to ~1e-13 m), restricted to the part of the cell that can beat the best
+/// point so far; where the squared distance is not convex there (|z_xy| |z - p_z| >= 0.9, a
+/// strongly twisted cell), a 1-D search along the patch's straight rulings (17 samples, then
+/// golden section). Blocky tops and walls: closed form.
+/// A non-finite p_W gives distance = +infinity. Never allocates.
+TerrainProximity NearestTerrainPoint(const terrains::Heightfield& terrain, const Vec3& p_W,
+                                     double max_distance);
+
+/// Foot-sphere contacts: for each leg l with foot centre c = data.p_WF[l] (from
+/// ForwardKinematics) and radius r = model.foot_radius, the nearest terrain point
+/// (NearestTerrainPoint with max_distance r + margin). The margin is contact_margin plus 1.5 dt
+/// times the foot centre's speed (from data.v_body), so that a foot faster than margin / dt is
+/// still caught the step before it reaches the surface. When the gap d - r < margin (d the signed
+/// distance of c), adds a Contact: body = the leg's shank (1 + 3 l + 2), leg = l, shape = -1,
+/// n_W = the unit normal out of the terrain (towards c when c is outside, away from it when
+/// inside), p_W = c - r n_W (the sphere's deepest point), depth = r - d [m] (> 0 overlapping).
+/// Feet with a non-finite centre get no contact.
+/// Appends to *contacts (does not clear it); never allocates.
+void CollideFeet(const Model& model, const terrains::Heightfield& terrain, const Data& data,
+                 ContactSet* contacts);
+
+}  // namespace springbok::engine

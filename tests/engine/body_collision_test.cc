@@ -1,0 +1,543 @@
+// Body-shape collision against the heightfield, checked on analytic cases: shapes lying on or
+// sunk into flat and tilted ground, pushed into a step riser, a rotated box corner, near misses
+// within the margin, FCL's normal convention, culling without allocation, and invariants of
+// every contact on random terrain; capsules also across a V-shaped valley and on random rough
+// ground against a brute-force depth (no missed penetration), and without allocating.
+#include "engine/body_collision.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <vector>
+
+#include "engine/fcl_adapter.h"
+#include "robots/anymal_c.h"
+#include "tests/support/alloc_counter.h"
+
+namespace springbok::engine {
+namespace {
+
+using terrains::Heightfield;
+using terrains::Interpolation;
+
+constexpr double kTol = 1e-6;
+
+CollisionShape Capsule(double radius, double half_length, const Transform& X_BS) {
+  CollisionShape s;
+  s.type = CollisionShape::Type::kCapsule;
+  s.radius = radius;
+  s.half_length = half_length;
+  s.X_BS = X_BS;
+  return s;
+}
+
+CollisionShape Box(const Vec3& half_extents, const Transform& X_BS) {
+  CollisionShape s;
+  s.type = CollisionShape::Type::kBox;
+  s.half_extents = half_extents;
+  s.X_BS = X_BS;
+  return s;
+}
+
+Transform Pose(const Mat3& R, const Vec3& p) { return {R, p}; }
+
+// The ANYmal C with only the given shapes, all on the base (body 0).
+Model ModelWith(const std::vector<CollisionShape>& shapes) {
+  Model model = robots::AnymalC();
+  model.collision_shapes = shapes;
+  return model;
+}
+
+// A square grid of n x n vertices with spacing cs centred near the origin, heights z(x, y).
+template <typename HeightFn>
+Heightfield Grid(int n, double cs, HeightFn z, Interpolation mode) {
+  const Eigen::Vector2d origin(-0.5 * (n - 1) * cs, -0.5 * (n - 1) * cs);
+  std::vector<double> heights(static_cast<std::size_t>(n) * n);
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) heights[j * n + i] = z(origin.x() + i * cs, origin.y() + j * cs);
+  }
+  return Heightfield(n, n, cs, origin, std::move(heights), mode);
+}
+
+Heightfield Flat(double cs, Interpolation mode) {
+  return Grid(
+      static_cast<int>(std::lround(4.0 / cs)) + 1, cs, [](double, double) { return 0.0; }, mode);
+}
+
+// Runs CollideBodies with the base at X_WB (the shapes' poses are X_WB * X_BS).
+ContactSet Collide(const Model& model, const Heightfield& terrain, const Transform& X_WB) {
+  Data data(model);
+  data.X_WB[0] = X_WB;
+  BodyCollisionWorkspace ws(model);
+  ContactSet contacts;
+  CollideBodies(model, terrain, data, &ws, &contacts);
+  return contacts;
+}
+
+Mat3 RotY(double a) { return AxisAngle(Vec3::UnitY(), a); }
+Mat3 RotX(double a) { return AxisAngle(Vec3::UnitX(), a); }
+
+// The 8 corners of a box shape at pose X_WS, in W.
+std::vector<Vec3> Corners(const Vec3& half, const Transform& X_WS) {
+  std::vector<Vec3> out;
+  for (int k = 0; k < 8; ++k) {
+    const Vec3 s((k & 1) ? 1.0 : -1.0, (k & 2) ? 1.0 : -1.0, (k & 4) ? 1.0 : -1.0);
+    out.push_back(X_WS.ActPoint(s.cwiseProduct(half)));
+  }
+  return out;
+}
+
+double DistanceToNearest(const Vec3& p, const std::vector<Vec3>& points) {
+  double best = 1e30;
+  for (const Vec3& q : points) best = std::min(best, (p - q).norm());
+  return best;
+}
+
+TEST(BodyCollisionTest, CapsuleLyingOnFlatSmoothGroundSunkOneCentimetre) {
+  const double r = 0.04, hl = 0.15, sink = 0.01;
+  // Axis along world x, centre off the grid lines.
+  const Model model = ModelWith({Capsule(r, hl, Pose(RotY(M_PI / 2), Vec3::Zero()))});
+  const ContactSet cs = Collide(model, Flat(0.1, Interpolation::kSmooth),
+                                Pose(Mat3::Identity(), Vec3(0.013, 0.027, r - sink)));
+  ASSERT_GE(cs.count, 2);
+  double x_min = 1e30, x_max = -1e30;
+  for (int k = 0; k < cs.count; ++k) {
+    const Contact& c = cs.contacts[k];
+    EXPECT_EQ(c.shape, 0);
+    EXPECT_EQ(c.body, 0);
+    EXPECT_EQ(c.leg, -1);
+    EXPECT_NEAR((c.n_W - Vec3::UnitZ()).norm(), 0.0, kTol);
+    EXPECT_NEAR(c.depth, sink, kTol);
+    EXPECT_NEAR(c.p_W.z(), -sink, kTol);  // the capsule's lowest line
+    EXPECT_NEAR(c.p_W.y(), 0.027, kTol);
+    x_min = std::min(x_min, c.p_W.x());
+    x_max = std::max(x_max, c.p_W.x());
+  }
+  // Both ends carry a contact, so the capsule cannot roll about y.
+  EXPECT_NEAR(x_min, 0.013 - hl, kTol);
+  EXPECT_NEAR(x_max, 0.013 + hl, kTol);
+}
+
+// A yawed box sunk 5 mm into flat ground, on small smooth cells, one large smooth cell and
+// blocky cells: its four bottom corners, each at depth 5 mm.
+class BoxRestingTest : public ::testing::TestWithParam<std::tuple<double, Interpolation>> {};
+
+TEST_P(BoxRestingTest, GetsItsFourBottomCornersAtTheSinkDepth) {
+  const auto [cell_size, mode] = GetParam();
+  const Vec3 half(0.25, 0.12, 0.08);
+  const double sink = 0.005;
+  const Model model = ModelWith({Box(half, Transform::Identity())});
+  const Transform X_WB = Pose(AxisAngle(Vec3::UnitZ(), 0.3), Vec3(0.031, -0.017, half.z() - sink));
+  const ContactSet cs = Collide(model, Flat(cell_size, mode), X_WB);
+  ASSERT_EQ(cs.count, kMaxContactsPerShape);
+  const std::vector<Vec3> corners = Corners(half, X_WB);
+  std::vector<Vec3> bottom(corners.begin(), corners.begin() + 4);  // z = -half.z corners
+  for (int k = 0; k < cs.count; ++k) {
+    const Contact& c = cs.contacts[k];
+    EXPECT_NEAR((c.n_W - Vec3::UnitZ()).norm(), 0.0, kTol);
+    EXPECT_NEAR(c.depth, sink, kTol);
+    EXPECT_NEAR(DistanceToNearest(c.p_W, bottom), 0.0, kTol);
+    for (int m = 0; m < k; ++m) EXPECT_GT((c.p_W - cs.contacts[m].p_W).norm(), 0.1);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(CellSizesAndModes, BoxRestingTest,
+                         ::testing::Values(std::make_tuple(0.05, Interpolation::kSmooth),
+                                           std::make_tuple(2.0, Interpolation::kSmooth),
+                                           std::make_tuple(0.05, Interpolation::kBlocky)));
+
+// A blocky step: cells at x >= 0 are 0.2 m high, the rest at 0. Shapes pushed 1 cm into the
+// riser (at x = 0), clear of the lower floor.
+Heightfield Step() {
+  return Grid(
+      41, 0.1, [](double x, double) { return x >= -1e-9 ? 0.2 : 0.0; }, Interpolation::kBlocky);
+}
+
+void ExpectRiserContacts(const ContactSet& cs, double push, int min_count) {
+  ASSERT_GE(cs.count, min_count);
+  for (int k = 0; k < cs.count; ++k) {
+    const Contact& c = cs.contacts[k];
+    EXPECT_NEAR((c.n_W - Vec3(-1.0, 0.0, 0.0)).norm(), 0.0, kTol);  // away from the step
+    EXPECT_NEAR(c.depth, push, kTol);
+    EXPECT_NEAR(c.p_W.x(), push, kTol);
+  }
+}
+
+TEST(BodyCollisionTest, CapsulePushedIntoBlockyRiserGetsHorizontalNormal) {
+  const double r = 0.04, hl = 0.12, push = 0.01;
+  // Axis along world y; centre 0.1 m up (the lower floor is 6 cm below the capsule).
+  const Model model = ModelWith({Capsule(r, hl, Pose(RotX(M_PI / 2), Vec3::Zero()))});
+  ExpectRiserContacts(Collide(model, Step(), Pose(Mat3::Identity(), Vec3(push - r, 0.033, 0.1))),
+                      push, 2);
+}
+
+TEST(BodyCollisionTest, BoxPushedIntoBlockyRiserGetsHorizontalNormal) {
+  const Vec3 half(0.05, 0.13, 0.04);
+  const double push = 0.01;
+  const Model model = ModelWith({Box(half, Transform::Identity())});
+  ExpectRiserContacts(
+      Collide(model, Step(), Pose(Mat3::Identity(), Vec3(push - half.x(), 0.033, 0.1))), push, 3);
+}
+
+TEST(BodyCollisionTest, ShapesHighAboveTheTerrainAreCulledWithoutAllocating) {
+  // A 0.5 m pillar beside the shapes must not count: the cull looks under the footprint only.
+  const Heightfield terrain = Grid(
+      41, 0.1, [](double x, double) { return x > 0.45 && x < 0.65 ? 0.5 : 0.0; },
+      Interpolation::kBlocky);
+  const Model model = ModelWith({Capsule(0.04, 0.15, Pose(RotY(M_PI / 2), Vec3(0.0, 0.1, 0.0))),
+                                 Box(Vec3(0.25, 0.12, 0.08), Transform::Identity())});
+  Data data(model);
+  data.X_WB[0] = Pose(Mat3::Identity(), Vec3(0.0, 0.0, 0.3));
+  BodyCollisionWorkspace ws(model);
+  ContactSet contacts;
+  testing::AllocationScope scope;
+  CollideBodies(model, terrain, data, &ws, &contacts);
+  EXPECT_EQ(scope.Count(), 0);
+  EXPECT_EQ(contacts.count, 0);
+  // The same shapes lowered onto the ground do collide (the culled call was not vacuous).
+  data.X_WB[0].p.z() = 0.079;
+  CollideBodies(model, terrain, data, &ws, &contacts);
+  EXPECT_GT(contacts.count, 0);
+}
+
+TEST(BodyCollisionTest, TiltedPlaneGivesThePlaneNormalAndDepth) {
+  const double a = 0.2, b = -0.1, sink = 0.004;
+  // z = a x + b y: bilinear cells of a linear field are exact planes.
+  const Heightfield terrain = Grid(
+      41, 0.1, [&](double x, double y) { return a * x + b * y; }, Interpolation::kSmooth);
+  const Vec3 n = Vec3(-a, -b, 1.0).normalized();
+  const Vec3 p0(0.03, 0.04, a * 0.03 + b * 0.04);  // a point on the plane
+  // Shape z axis along the normal: the box's bottom face and (after the x rotation) the capsule's
+  // axis are parallel to the plane.
+  const Mat3 R_n = Eigen::Quaterniond::FromTwoVectors(Vec3::UnitZ(), n).toRotationMatrix();
+  const double r = 0.04;
+  const Vec3 half(0.2, 0.1, 0.05);
+  for (const CollisionShape& shape :
+       {Capsule(r, 0.15, Pose(RotX(M_PI / 2), Vec3::Zero())), Box(half, Transform::Identity())}) {
+    const double offset = shape.type == CollisionShape::Type::kBox ? half.z() : r;
+    const ContactSet cs = Collide(ModelWith({shape}), terrain, Pose(R_n, p0 + (offset - sink) * n));
+    ASSERT_GE(cs.count, 2);
+    for (int k = 0; k < cs.count; ++k) {
+      EXPECT_NEAR((cs.contacts[k].n_W - n).norm(), 0.0, kTol);
+      EXPECT_NEAR(cs.contacts[k].depth, sink, kTol);
+    }
+  }
+}
+
+TEST(BodyCollisionTest, RotatedBoxCornerDepthIsTheLowestCornerHeight) {
+  const Vec3 half(0.2, 0.1, 0.05);
+  const Mat3 R = AxisAngle(Vec3(1.0, 2.0, 3.0).normalized(), 0.7);
+  const Model model = ModelWith({Box(half, Transform::Identity())});
+  // Put the lowest corner 7 mm below the ground.
+  std::vector<Vec3> corners = Corners(half, Pose(R, Vec3::Zero()));
+  const Vec3 lowest = *std::min_element(corners.begin(), corners.end(),
+                                        [](const Vec3& u, const Vec3& v) { return u.z() < v.z(); });
+  const Vec3 p(0.021, -0.034, -0.007 - lowest.z());
+  const ContactSet cs = Collide(model, Flat(0.05, Interpolation::kSmooth), Pose(R, p));
+  ASSERT_GE(cs.count, 1);
+  const Contact* deepest = &cs.contacts[0];
+  for (int k = 0; k < cs.count; ++k) {
+    const Contact& c = cs.contacts[k];
+    if (c.depth > deepest->depth) deepest = &c;
+    EXPECT_NEAR((c.n_W - Vec3::UnitZ()).norm(), 0.0, kTol);
+    EXPECT_NEAR(c.depth, -c.p_W.z(), kTol);  // on flat ground z = 0
+  }
+  EXPECT_NEAR(deepest->depth, 0.007, kTol);
+  EXPECT_NEAR((deepest->p_W - (lowest + p)).norm(), 0.0, kTol);
+}
+
+TEST(BodyCollisionTest, GapWithinTheMarginIsAContactWithNegativeDepth) {
+  const double r = 0.04;
+  const Model model = ModelWith({Capsule(r, 0.15, Pose(RotY(M_PI / 2), Vec3::Zero()))});
+  const double margin = model.options.contact_margin;  // at rest: no speculative growth
+  const Heightfield terrain = Flat(0.1, Interpolation::kSmooth);
+  const double gap = 0.6 * margin;
+  const ContactSet near = Collide(model, terrain, Pose(Mat3::Identity(), Vec3(0, 0, r + gap)));
+  ASSERT_GE(near.count, 1);
+  for (int k = 0; k < near.count; ++k) EXPECT_NEAR(near.contacts[k].depth, -gap, kTol);
+  EXPECT_EQ(Collide(model, terrain, Pose(Mat3::Identity(), Vec3(0, 0, r + 1.4 * margin))).count, 0);
+}
+
+// FCL reports normals from o1 to o2 (robot to terrain) and, on its GJK/EPA path, negated
+// depths; the adapter must flip the normals so that they point from the terrain into the robot
+// (GJK/EPA and box-box paths) and report positive depths.
+TEST(FclAdapterTest, NormalPointsFromTheTerrainIntoTheRobot) {
+  fcl_adapter::ShapeGeometry capsule;
+  capsule.radius = 0.04;
+  capsule.half_length = 0.1;
+  fcl_adapter::ShapeGeometry box;
+  box.is_box = true;
+  box.half_extents[0] = box.half_extents[1] = box.half_extents[2] = 0.05;
+  const std::vector<fcl_adapter::ShapeGeometry> shapes = {capsule, box};
+  const fcl_adapter::ScenePtr scene = fcl_adapter::MakeScene(shapes, 0.0);
+
+  fcl_adapter::TerrainPiece triangle;  // z = 0, large
+  const double a[3] = {-1, -1, 0}, b[3] = {1, -1, 0}, c[3] = {0, 1, 0};
+  std::copy(a, a + 3, triangle.a);
+  std::copy(b, b + 3, triangle.b);
+  std::copy(c, c + 3, triangle.c);
+  fcl_adapter::TerrainPiece column;  // top at z = 0
+  column.is_box = true;
+  column.center[2] = -0.5;
+  column.half_extents[0] = column.half_extents[1] = column.half_extents[2] = 0.5;
+
+  const double identity[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  const double capsule_p[3] = {0.0, 0.0, 0.1 + 0.04 - 0.01};  // vertical, 1 cm deep
+  const double box_p[3] = {0.0, 0.0, 0.05 - 0.01};
+  std::vector<fcl_adapter::RawContact> out(8);
+  for (const fcl_adapter::TerrainPiece& piece : {triangle, column}) {
+    for (int shape = 0; shape < 2; ++shape) {
+      const int n = fcl_adapter::Collide(scene.get(), shape, identity,
+                                         shape == 0 ? capsule_p : box_p, {&piece, 1}, out);
+      ASSERT_GE(n, 1);
+      for (int k = 0; k < n; ++k) {
+        EXPECT_NEAR(out[k].n_W[2], 1.0, kTol) << "piece box " << piece.is_box << " shape " << shape;
+        // FCL's depth (boxes; triangles report an overlap test only).
+        if (piece.is_box) {
+          EXPECT_NEAR(out[k].depth, 0.01, kTol) << "shape " << shape;
+        }
+      }
+    }
+  }
+}
+
+// Random mixed terrain and random poses near it: every contact has a unit normal pointing into
+// the robot (the shape's centre lies on its positive side), the point lies on the shape's
+// surface, and the depth is within the detection range.
+TEST(BodyCollisionTest, ContactsOnRandomTerrainAreWellFormed) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const int n = 31;
+  const double cs = 0.06;
+  std::vector<double> heights(n * n);
+  for (double& h : heights) h = 0.03 * u(rng);
+  std::vector<Interpolation> modes((n - 1) * (n - 1));
+  for (Interpolation& m : modes) m = u(rng) > 0.3 ? Interpolation::kBlocky : Interpolation::kSmooth;
+  const Heightfield terrain(n, n, cs, Eigen::Vector2d(-0.9, -0.9), heights, modes);
+  const double r = 0.035, hl = 0.12;
+  const Vec3 half(0.15, 0.08, 0.05);
+  const Model model =
+      ModelWith({Capsule(r, hl, Transform::Identity()), Box(half, Transform::Identity())});
+  int total = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const Mat3 R = AxisAngle(Vec3(u(rng), u(rng), u(rng)).normalized(), M_PI * u(rng));
+    const Vec3 p(0.5 * u(rng), 0.5 * u(rng), 0.0);
+    Transform X_WB = Pose(R, p);
+    // The lowest shape point between 2 cm below and 1 cm above the terrain under the centre.
+    const double lowest = -std::max(R.row(2).cwiseAbs().dot(half), hl * std::abs(R(2, 2)) + r);
+    X_WB.p.z() = terrain.Height(p.x(), p.y()) - lowest - 0.005 + 0.015 * u(rng);
+    const ContactSet set = Collide(model, terrain, X_WB);
+    total += set.count;
+    for (int k = 0; k < set.count; ++k) {
+      const Contact& c = set.contacts[k];
+      const Vec3 centre = X_WB.p;  // both shapes are centred on the base origin
+      EXPECT_NEAR(c.n_W.norm(), 1.0, 1e-9);
+      EXPECT_GE(c.n_W.z(), -1e-12);
+      EXPECT_GT((centre - c.p_W).dot(c.n_W), 0.0);
+      EXPECT_GT(c.depth, -model.options.contact_margin - 1e-9);
+      EXPECT_LT(c.depth, 0.1) << "shape " << c.shape << " n " << c.n_W.transpose();
+      const Vec3 p_S = R.transpose() * (c.p_W - X_WB.p);
+      if (c.shape == 0) {
+        const double z = std::clamp(p_S.z(), -hl, hl);
+        EXPECT_NEAR((p_S - Vec3(0, 0, z)).norm(), r, kTol);
+      } else {
+        EXPECT_LE((p_S.cwiseAbs() - half).maxCoeff(), kTol);
+        EXPECT_NEAR((p_S.cwiseAbs() - half).maxCoeff(), 0.0, kTol);
+      }
+    }
+  }
+  EXPECT_GT(total, 200);
+}
+
+// A V-shaped valley z = s |x| of smooth cells: two planes meeting at a crease on the grid line
+// x = 0.
+Heightfield Valley(double s) {
+  return Grid(
+      41, 0.1, [s](double x, double) { return s * std::abs(x); }, Interpolation::kSmooth);
+}
+
+// A random rough field of smooth cells (heights within +-amplitude), seeded.
+Heightfield RoughField(double cs, double amplitude, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-amplitude, amplitude);
+  return Grid(
+      static_cast<int>(std::lround(2.0 / cs)) + 1, cs, [&](double, double) { return u(rng); },
+      Interpolation::kSmooth);
+}
+
+TEST(BodyCollisionTest, CapsuleAcrossAValleyTouchesBothSlopesAtTheExactDepth) {
+  const double s = 0.6, r = 0.04, hl = 0.15, sink = 0.01;
+  const double root = std::sqrt(1.0 + s * s);
+  // Axis along x, centred over the crease; each end sphere `sink` deep into its slope.
+  const Model model = ModelWith({Capsule(r, hl, Pose(RotY(M_PI / 2), Vec3::Zero()))});
+  const double z = s * hl + (r - sink) * root;
+  const ContactSet cs = Collide(model, Valley(s), Pose(Mat3::Identity(), Vec3(0.0, 0.021, z)));
+  ASSERT_EQ(cs.count, 2);
+  for (int k = 0; k < cs.count; ++k) {
+    const Contact& c = cs.contacts[k];
+    const double side = c.p_W.x() > 0.0 ? 1.0 : -1.0;
+    const Vec3 n = Vec3(-side * s, 0.0, 1.0) / root;
+    EXPECT_NEAR((c.n_W - n).norm(), 0.0, kTol);
+    EXPECT_NEAR(c.depth, sink, kTol);
+    EXPECT_NEAR((c.p_W - (Vec3(side * hl, 0.021, z) - r * n)).norm(), 0.0, kTol);
+  }
+  EXPECT_LT(cs.contacts[0].p_W.x() * cs.contacts[1].p_W.x(), 0.0);  // one on each slope
+}
+
+// The gap of the capsule (segment a-b, radius r) to a continuous terrain by brute force,
+// independent of NearestTerrainPoint: the surface sampled through terrain.Height on a grid of
+// spacing about `step`, aligned with the cells, around the capsule (reaching `reach` beyond it),
+// and the least distance of a sample to the segment (in closed form: the limit of dense sampling
+// along it), minus r. Valid while the segment stays above the surface, which *axis_clearance
+// reports (the least height above the terrain of 1001 points along the segment, m).
+double BruteForceGap(const Heightfield& terrain, const Vec3& a, const Vec3& b, double r,
+                     double reach, double step, double* axis_clearance) {
+  *axis_clearance = 1e30;
+  for (int k = 0; k <= 1000; ++k) {
+    const Vec3 p = a + (k / 1000.0) * (b - a);
+    *axis_clearance = std::min(*axis_clearance, p.z() - terrain.Height(p.x(), p.y()));
+  }
+  const Vec3 lo = a.cwiseMin(b).array() - (r + reach);
+  const Vec3 hi = a.cwiseMax(b).array() + (r + reach);
+  const Vec3 ab = b - a;
+  // Samples on the cell grid refined `step` times finer: the cells' edges and vertices (where the
+  // surface has creases and peaks) are sampled exactly.
+  const double h = terrain.cell_size() / std::round(terrain.cell_size() / step);
+  const Eigen::Vector2d o = terrain.origin();
+  double best2 = 1e30;
+  for (long j = std::lround(std::floor((lo.y() - o.y()) / h));
+       j <= std::lround(std::ceil((hi.y() - o.y()) / h)); ++j) {
+    for (long i = std::lround(std::floor((lo.x() - o.x()) / h));
+         i <= std::lround(std::ceil((hi.x() - o.x()) / h)); ++i) {
+      const double x = o.x() + i * h, y = o.y() + j * h;
+      const Vec3 q(x, y, terrain.Height(x, y));
+      const double t = std::clamp((q - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
+      best2 = std::min(best2, (q - a - t * ab).squaredNorm());
+    }
+  }
+  return std::sqrt(best2) - r;
+}
+
+// Capsules at random poses near a V-shaped valley (lying across its crease) and a random rough
+// field: the deepest contact matches the brute-force depth to 1e-4 m, no contact is deeper than
+// it, every contact point is on the capsule's surface (and a sphere contact's terrain point on the
+// terrain's), and every capsule that brute force finds penetrating (or within the margin by more
+// than 1 mm) gets a contact. The regression test for capsules sinking unreported through rough
+// ground across the triangle edges of the former FCL path.
+class CapsuleBruteForceTest : public ::testing::TestWithParam<int> {};
+
+TEST_P(CapsuleBruteForceTest, DeepestDepthMatchesAndNoPenetrationIsMissed) {
+  const bool valley = GetParam() == 0;
+  const Heightfield terrain = valley ? Valley(0.5) : RoughField(0.1, 0.04, 11);
+  std::mt19937 rng(valley ? 5 : 6);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const double margin = robots::AnymalC().options.contact_margin;
+  int penetrating = 0, within_margin = 0, sphere_contacts = 0;
+  double worst_error = 0.0;
+  for (int trial = 0; trial < 300; ++trial) {
+    const double r = 0.0275 + 0.0125 * u(rng), hl = 0.08 + 0.04 * u(rng);
+    // Axis at up to 0.5 rad from horizontal; across the valley's crease (x), any yaw on the field.
+    const double yaw = valley ? 0.7 * u(rng) : M_PI * u(rng), pitch = 0.5 * u(rng);
+    const Vec3 dir(std::cos(yaw) * std::cos(pitch), std::sin(yaw) * std::cos(pitch),
+                   std::sin(pitch));
+    const Vec3 centre_xy(valley ? 0.08 * u(rng) : 0.6 * u(rng), 0.6 * u(rng), 0.0);
+    // The bottom of the lower end between 2.5 cm below and 1.5 cm above the terrain under it.
+    const Vec3 low_end = centre_xy - (dir.z() > 0.0 ? hl : -hl) * Vec3(dir.x(), dir.y(), 0.0);
+    Vec3 centre = centre_xy;
+    centre.z() = terrain.Height(low_end.x(), low_end.y()) + hl * std::abs(dir.z()) + r - 0.005 +
+                 0.02 * u(rng);
+    const Mat3 R = Eigen::Quaterniond::FromTwoVectors(Vec3::UnitZ(), dir).toRotationMatrix();
+    const Vec3 a = centre - hl * dir, b = centre + hl * dir;
+    double clearance = 0.0;
+    const double gap = BruteForceGap(terrain, a, b, r, margin, 5e-4, &clearance);
+    if (clearance < 0.01) continue;  // the axis (nearly) inside the terrain: not a fair case
+
+    const Model model = ModelWith({Capsule(r, hl, Transform::Identity())});
+    const ContactSet cs = Collide(model, terrain, Pose(R, centre));
+    double deepest = -1e30;
+    for (int k = 0; k < cs.count; ++k) {
+      const Contact& c = cs.contacts[k];
+      deepest = std::max(deepest, c.depth);
+      EXPECT_NEAR(c.n_W.norm(), 1.0, 1e-12);
+      EXPECT_LE(c.depth, -gap + 1e-4) << "trial " << trial;
+      // On the capsule's surface.
+      const double t = std::clamp((c.p_W - a).dot(b - a) / (b - a).squaredNorm(), 0.0, 1.0);
+      EXPECT_NEAR((c.p_W - a - t * (b - a)).norm(), r, kTol) << "trial " << trial;
+      // A sphere contact (p_W + r n_W on the axis: a minimum) has p_W + depth n_W on the terrain
+      // surface; an end's rim contact is at its depth below the tangent plane there.
+      const Vec3 centre_point = c.p_W + r * c.n_W;
+      const double tc = std::clamp((centre_point - a).dot(b - a) / (b - a).squaredNorm(), 0.0, 1.0);
+      if ((centre_point - a - tc * (b - a)).norm() < 1e-9) {
+        ++sphere_contacts;
+        const Vec3 q = c.p_W + c.depth * c.n_W;
+        EXPECT_NEAR(q.z(), terrain.Height(q.x(), q.y()), kTol) << "trial " << trial;
+      }
+    }
+    if (gap < 0.0) {
+      ++penetrating;
+      EXPECT_GE(cs.count, 1) << "missed penetration " << -gap << " m, trial " << trial;
+    }
+    if (gap < margin - 1e-3) {
+      ++within_margin;
+      ASSERT_GE(cs.count, 1) << "missed gap " << gap << " m, trial " << trial;
+      EXPECT_NEAR(deepest, -gap, 1e-4) << "trial " << trial;
+      worst_error = std::max(worst_error, std::abs(deepest + gap));
+    }
+  }
+  EXPECT_GE(penetrating, 50);
+  EXPECT_GE(within_margin, 100);
+  EXPECT_GE(sphere_contacts, 100);
+  std::printf(
+      "%s: %d penetrating, %d within the margin, %d sphere contacts, worst depth error %.2g m\n",
+      valley ? "valley" : "rough field", penetrating, within_margin, sphere_contacts, worst_error);
+}
+
+INSTANTIATE_TEST_SUITE_P(ValleyAndRoughField, CapsuleBruteForceTest, ::testing::Values(0, 1));
+
+TEST(BodyCollisionTest, YawedCapsuleEndPushedIntoBlockyRiserGetsHorizontalNormal) {
+  const double r = 0.04, hl = 0.12, push = 0.01, yaw = 0.3;
+  // Horizontal axis at `yaw` from the riser's line (y), its +x end `push` into the riser.
+  const Model model = ModelWith({Capsule(r, hl, Pose(RotX(M_PI / 2), Vec3::Zero()))});
+  const Mat3 R = AxisAngle(Vec3::UnitZ(), -yaw);
+  const double end_x = hl * std::sin(yaw);  // of the +x end, from the centre
+  const ContactSet cs = Collide(model, Step(), Pose(R, Vec3(push - r - end_x, 0.033, 0.1)));
+  ASSERT_GE(cs.count, 1);
+  const Contact* deepest = &cs.contacts[0];
+  for (int k = 0; k < cs.count; ++k) {
+    const Contact& c = cs.contacts[k];
+    if (c.depth > deepest->depth) deepest = &c;
+    EXPECT_NEAR((c.n_W - Vec3(-1.0, 0.0, 0.0)).norm(), 0.0, kTol);
+  }
+  EXPECT_NEAR(deepest->depth, push, kTol);
+  EXPECT_NEAR(deepest->p_W.x(), push, kTol);
+}
+
+TEST(BodyCollisionTest, TouchingCapsulesDoNotAllocate) {
+  const Model model = ModelWith(
+      {Capsule(0.04, 0.1, Pose(RotY(M_PI / 2), Vec3(0.0, 0.1, 0.0))),
+       Capsule(0.0175, 0.12,
+               Pose(AxisAngle(Vec3(1.0, 1.0, 0.0).normalized(), 1.2), Vec3(0.05, -0.1, 0.0)))});
+  const Heightfield rough = RoughField(0.1, 0.04, 3);
+  const Heightfield step = Step();
+  Data data(model);
+  BodyCollisionWorkspace ws(model);
+  ContactSet contacts;
+  int touching = 0;
+  testing::AllocationScope scope;
+  for (int k = 0; k < 50; ++k) {
+    data.X_WB[0] = Pose(AxisAngle(Vec3::UnitZ(), 0.1 * k), Vec3(0.02 * k - 0.5, 0.01 * k, 0.02));
+    for (const Heightfield* terrain : {&rough, &step}) {
+      contacts.Clear();
+      CollideBodies(model, *terrain, data, &ws, &contacts);
+      touching += contacts.count > 0;
+    }
+  }
+  EXPECT_EQ(scope.Count(), 0);
+  EXPECT_GT(touching, 50);
+}
+
+}  // namespace
+}  // namespace springbok::engine

@@ -1,0 +1,431 @@
+// Foot-sphere collision against heightfields: analytic planes and steps, brute-force sampling of
+// smooth fields, a free-ball check on generated terrains, the border continuation, allocation.
+#include "engine/foot_collision.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <random>
+#include <vector>
+
+#include "engine/kinematics.h"
+#include "robots/anymal_c.h"
+#include "terrains/generators.h"
+#include "tests/support/alloc_counter.h"
+
+namespace springbok::engine {
+namespace {
+
+using terrains::Heightfield;
+using terrains::Interpolation;
+
+// A grid of nx x ny vertices spaced `cell` apart from `origin`, vertex heights z(x, y).
+Heightfield FieldOf(int nx, int ny, double cell, const Eigen::Vector2d& origin,
+                    const std::function<double(double, double)>& z, Interpolation mode) {
+  std::vector<double> heights(static_cast<std::size_t>(nx) * ny);
+  for (int j = 0; j < ny; ++j) {
+    for (int i = 0; i < nx; ++i) {
+      heights[static_cast<std::size_t>(j) * nx + i] =
+          z(origin.x() + i * cell, origin.y() + j * cell);
+    }
+  }
+  return Heightfield(nx, ny, cell, origin, std::move(heights), mode);
+}
+
+// A blocky step: cells 0.1 m wide on [0, 1.9]^2, top 0 for x < 1 and kStepHeight for x >= 1.
+constexpr double kStepHeight = 0.15;
+constexpr double kRiserX = 1.0;
+Heightfield BlockyStep() {
+  return FieldOf(
+      20, 20, 0.1, Eigen::Vector2d::Zero(),
+      [](double x, double) { return x >= kRiserX - 1e-9 ? kStepHeight : 0.0; },
+      Interpolation::kBlocky);
+}
+
+// Terrain side of a point: inside the solid iff below Height().
+bool Inside(const Heightfield& terrain, const Vec3& p) {
+  return p.z() < terrain.Height(p.x(), p.y());
+}
+
+class FootCollisionTest : public ::testing::Test {
+ protected:
+  FootCollisionTest() : model_(robots::AnymalC()), data_(model_) { ParkFeet(); }
+
+  // All feet far above any test terrain.
+  void ParkFeet() {
+    for (int l = 0; l < kNumLegs; ++l) data_.p_WF[l] = Vec3(0.0, 0.0, 100.0);
+  }
+
+  // Contacts with foot 0 at c and the other feet parked.
+  ContactSet CollideOne(const Heightfield& terrain, const Vec3& c) {
+    ParkFeet();
+    data_.p_WF[0] = c;
+    ContactSet contacts;
+    CollideFeet(model_, terrain, data_, &contacts);
+    return contacts;
+  }
+
+  double r() const { return model_.foot_radius; }
+  double margin() const { return model_.options.contact_margin; }
+
+  Model model_;
+  Data data_;
+};
+
+TEST_F(FootCollisionTest, FlatPlaneGivesExactDepthAndVerticalNormal) {
+  constexpr double kH = 0.37;
+  const Heightfield flat = FieldOf(
+      20, 20, 0.1, Eigen::Vector2d(-1.0, -1.0), [](double, double) { return kH; },
+      Interpolation::kSmooth);
+  // Cell interior, on a vertex, on an edge, elsewhere; heights from deep to within the margin.
+  const std::vector<Eigen::Vector2d> xy = {{0.13, 0.27}, {0.2, 0.3}, {0.25, -0.4}, {-0.66, 0.5}};
+  for (const double gap : {-0.045, -0.02, 0.0, 0.003, 0.0049}) {
+    for (int l = 0; l < kNumLegs; ++l) {
+      data_.p_WF[l] = Vec3(xy[l].x(), xy[l].y(), kH + r() + gap);
+    }
+    ContactSet contacts;
+    CollideFeet(model_, flat, data_, &contacts);
+    ASSERT_EQ(contacts.count, kNumLegs) << "gap " << gap;
+    for (int l = 0; l < kNumLegs; ++l) {
+      const Contact& c = contacts.contacts[l];
+      EXPECT_EQ(c.leg, l);
+      EXPECT_EQ(c.body, 1 + 3 * l + 2);
+      EXPECT_EQ(c.shape, -1);
+      EXPECT_EQ(c.n_W, Vec3::UnitZ());
+      EXPECT_NEAR(c.depth, r() - (data_.p_WF[l].z() - kH), 1e-15);
+      EXPECT_EQ(c.p_W, Vec3(data_.p_WF[l] - r() * Vec3::UnitZ()));
+    }
+  }
+}
+
+TEST_F(FootCollisionTest, TiltedPlaneMatchesAnalyticDistance) {
+  constexpr double kA = 0.3, kB = -0.2, kC = 0.1;  // z = a x + b y + c
+  const Heightfield plane = FieldOf(
+      40, 40, 0.07, Eigen::Vector2d::Zero(),
+      [](double x, double y) { return kA * x + kB * y + kC; }, Interpolation::kSmooth);
+  const Vec3 n = Vec3(-kA, -kB, 1.0).normalized();
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> uxy(0.5, 2.2), us(-0.025, 0.034);
+  for (int k = 0; k < 200; ++k) {
+    const double x = uxy(rng), y = uxy(rng), s = us(rng);
+    const Vec3 c = Vec3(x, y, kA * x + kB * y + kC) + s * n;  // signed distance s to the plane
+    const ContactSet contacts = CollideOne(plane, c);
+    ASSERT_EQ(contacts.count, 1);
+    const Contact& contact = contacts.contacts[0];
+    EXPECT_NEAR(contact.depth, r() - s, 1e-9);
+    EXPECT_NEAR((contact.n_W - n).norm(), 0.0, 1e-9);
+    EXPECT_NEAR((contact.p_W - (c - r() * n)).norm(), 0.0, 1e-9);
+  }
+}
+
+TEST_F(FootCollisionTest, FootAgainstRiserGetsHorizontalNormal) {
+  const Heightfield step = BlockyStep();
+  for (const double gap : {-0.01, 0.0, 0.003}) {
+    const Vec3 c(kRiserX - r() - gap, 0.95, 0.06);  // low side, below the step's top
+    const ContactSet contacts = CollideOne(step, c);
+    ASSERT_EQ(contacts.count, 1);
+    EXPECT_NEAR((contacts.contacts[0].n_W - Vec3(-1.0, 0.0, 0.0)).norm(), 0.0, 1e-12);
+    EXPECT_NEAR(contacts.contacts[0].depth, -gap, 1e-12);
+  }
+}
+
+TEST_F(FootCollisionTest, FootOverStepEdgeGetsEdgeNormal) {
+  const Heightfield step = BlockyStep();
+  const Vec3 edge(kRiserX, 0.95, kStepHeight);
+  const Vec3 c = edge + Vec3(-0.01, 0.0, 0.015);
+  const ContactSet contacts = CollideOne(step, c);
+  ASSERT_EQ(contacts.count, 1);
+  const Vec3 n = (c - edge).normalized();
+  EXPECT_NEAR((contacts.contacts[0].n_W - n).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(contacts.contacts[0].depth, r() - (c - edge).norm(), 1e-12);
+}
+
+TEST_F(FootCollisionTest, FootInsideBlockIsPushedOutTheShortestWay) {
+  const Heightfield step = BlockyStep();
+  // 1 cm behind the riser, 5 cm under the top: out through the riser.
+  ContactSet contacts = CollideOne(step, Vec3(kRiserX + 0.01, 0.95, kStepHeight - 0.05));
+  ASSERT_EQ(contacts.count, 1);
+  EXPECT_NEAR((contacts.contacts[0].n_W - Vec3(-1.0, 0.0, 0.0)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(contacts.contacts[0].depth, r() + 0.01, 1e-12);
+  // Far from the walls, 4 cm under the top: straight up.
+  contacts = CollideOne(step, Vec3(kRiserX + 0.5, 0.95, kStepHeight - 0.04));
+  ASSERT_EQ(contacts.count, 1);
+  EXPECT_EQ(contacts.contacts[0].n_W, Vec3::UnitZ());
+  EXPECT_NEAR(contacts.contacts[0].depth, r() + 0.04, 1e-12);
+}
+
+TEST_F(FootCollisionTest, FootDeepUnderSmoothGroundGetsVerticalNormal) {
+  const Heightfield flat = FieldOf(
+      10, 10, 0.1, Eigen::Vector2d::Zero(), [](double, double) { return 0.0; },
+      Interpolation::kSmooth);
+  const ContactSet contacts = CollideOne(flat, Vec3(0.43, 0.51, -0.5));
+  ASSERT_EQ(contacts.count, 1);
+  EXPECT_EQ(contacts.contacts[0].n_W, Vec3::UnitZ());
+  EXPECT_NEAR(contacts.contacts[0].depth, r() + 0.5, 1e-12);
+}
+
+TEST_F(FootCollisionTest, NoContactBeyondTheMargin) {
+  constexpr double kEps = 1e-7;
+  const Heightfield step = BlockyStep();
+  const double reach = r() + margin();
+  // Above the low top.
+  EXPECT_EQ(CollideOne(step, Vec3(0.45, 0.5, reach + kEps)).count, 0);
+  EXPECT_EQ(CollideOne(step, Vec3(0.45, 0.5, reach - kEps)).count, 1);
+  // In front of the riser, with the low top farther away than the margin.
+  EXPECT_EQ(CollideOne(step, Vec3(kRiserX - reach - kEps, 0.5, 0.06)).count, 0);
+  const ContactSet near = CollideOne(step, Vec3(kRiserX - reach + kEps, 0.5, 0.06));
+  ASSERT_EQ(near.count, 1);
+  EXPECT_NEAR((near.contacts[0].n_W - Vec3(-1.0, 0.0, 0.0)).norm(), 0.0, 1e-12);
+}
+
+// Brute-force distance from c to the graph of Height(): a dense grid over the square within the
+// vertical distance of c (which bounds the nearest point), refined around the best sample.
+double BruteForceDistance(const Heightfield& terrain, const Vec3& c) {
+  const auto dist = [&](double x, double y) {
+    return (c - Vec3(x, y, terrain.Height(x, y))).norm();
+  };
+  const double reach = std::abs(c.z() - terrain.Height(c.x(), c.y())) + 1e-9;
+  constexpr int kN = 200;
+  const double step = 2.0 * reach / kN;
+  double best = std::numeric_limits<double>::infinity(), bx = c.x(), by = c.y();
+  for (int a = 0; a <= kN; ++a) {
+    for (int b = 0; b <= kN; ++b) {
+      const double x = c.x() - reach + a * step, y = c.y() - reach + b * step;
+      const double d = dist(x, y);
+      if (d < best) {
+        best = d;
+        bx = x;
+        by = y;
+      }
+    }
+  }
+  // Refine: the nearest point may sit on a crease between cells, where the distance has a kink
+  // and the sampling error is first order in the spacing.
+  constexpr int kM = 40;
+  double spacing = step;
+  for (int level = 0; level < 4; ++level) {
+    const double fine = 2.0 * spacing / kM;
+    const double x0 = bx - spacing, y0 = by - spacing;
+    for (int a = 0; a <= kM; ++a) {
+      for (int b = 0; b <= kM; ++b) {
+        const double x = x0 + a * fine, y = y0 + b * fine;
+        const double d = dist(x, y);
+        if (d < best) {
+          best = d;
+          bx = x;
+          by = y;
+        }
+      }
+    }
+    spacing = fine;
+  }
+  return best;
+}
+
+// Checks the nearest point of a smooth field against brute force, and that it lies on Height().
+void ExpectMatchesBruteForce(const Heightfield& terrain, const Vec3& c) {
+  const TerrainProximity prox = NearestTerrainPoint(terrain, c, 0.035);
+  const double brute = BruteForceDistance(terrain, c);
+  EXPECT_LE(std::abs(prox.distance), brute + 1e-6) << "c = " << c.transpose();
+  EXPECT_GE(std::abs(prox.distance), brute - 1e-6) << "c = " << c.transpose();
+  EXPECT_EQ(prox.distance < 0.0, Inside(terrain, c));
+  EXPECT_NEAR(terrain.Height(prox.p_W.x(), prox.p_W.y()), prox.p_W.z(), 1e-9);
+  EXPECT_NEAR((c - prox.p_W).norm(), std::abs(prox.distance), 1e-12);
+  EXPECT_NEAR((c - prox.p_W - prox.distance * prox.n_W).norm(), 0.0, 1e-9);
+}
+
+TEST(FootCollisionNearest, RandomRoughFieldMatchesBruteForce) {
+  // 0.05 m cells make the patches twisted enough for the non-convex search to be needed.
+  for (const double cell : {0.1, 0.05}) {
+    terrains::GeneratorParams params;
+    params.size_x = params.size_y = 2.0;
+    params.cell_size = cell;
+    params.difficulty = 1.0;
+    params.seed = 11;
+    const Heightfield rough = terrains::RandomRough(params);
+    std::mt19937_64 rng(3);
+    std::uniform_real_distribution<double> uxy(0.3, 1.7), uz(-0.015, 0.035);
+    for (int k = 0; k < 100; ++k) {
+      const double x = uxy(rng), y = uxy(rng);
+      ExpectMatchesBruteForce(rough, Vec3(x, y, rough.Height(x, y) + uz(rng)));
+    }
+  }
+}
+
+TEST(FootCollisionNearest, TwistedSaddleMatchesBruteForce) {
+  // One strongly twisted cell (z_XY = -80 /m): beyond ~1 cm from it the squared distance is not
+  // convex over the cell.
+  const Heightfield saddle(2, 2, 0.05, Eigen::Vector2d::Zero(), {0.0, 0.1, 0.1, 0.0},
+                           Interpolation::kSmooth);
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> uxy(0.0, 0.05), uz(-0.03, 0.035);
+  for (int k = 0; k < 100; ++k) {
+    const double x = uxy(rng), y = uxy(rng);
+    ExpectMatchesBruteForce(saddle, Vec3(x, y, saddle.Height(x, y) + uz(rng)));
+  }
+}
+
+TEST_F(FootCollisionTest, FootRestingOnSmoothHillsTouchesTheHeightSurface) {
+  terrains::GeneratorParams params;
+  params.size_x = params.size_y = 4.0;
+  params.difficulty = 0.5;
+  params.seed = 2;
+  const Heightfield hills = terrains::PerlinHills(params);
+  std::mt19937_64 rng(9);
+  std::uniform_int_distribution<int> cell(5, 34);
+  std::uniform_real_distribution<double> local(0.3, 0.7);
+  for (int k = 0; k < 100; ++k) {
+    // A surface point s in the middle of a cell, the foot centre r along the normal at s.
+    const double x = (cell(rng) + local(rng)) * params.cell_size;
+    const double y = (cell(rng) + local(rng)) * params.cell_size;
+    const Vec3 s(x, y, hills.Height(x, y));
+    const ContactSet contacts = CollideOne(hills, s + r() * hills.Normal(x, y));
+    ASSERT_EQ(contacts.count, 1);
+    EXPECT_NEAR(contacts.contacts[0].depth, 0.0, 1e-9);
+    EXPECT_NEAR((contacts.contacts[0].p_W - s).norm(), 0.0, 1e-9);
+    EXPECT_NEAR((contacts.contacts[0].n_W - hills.Normal(x, y)).norm(), 0.0, 1e-9);
+  }
+}
+
+// p is on the terrain's boundary: points of both sides lie within 1e-7 m of it. (Along the
+// normal alone is not enough: at a steep peak or pit vertex the ray through p can stay on one
+// side.)
+bool OnBoundary(const Heightfield& terrain, const Vec3& p) {
+  bool inside = false, outside = false;
+  for (int axis = 0; axis < 3; ++axis) {
+    for (const double sign : {-1.0, 1.0}) {
+      const bool in = Inside(terrain, p + sign * 1e-7 * Vec3::Unit(axis));
+      inside = inside || in;
+      outside = outside || !in;
+    }
+  }
+  return inside && outside;
+}
+
+// On generated terrains of every kind: the ball of radius |distance| around the point holds no
+// surface point (all of it is on the point's side), and the nearest point is on the surface.
+TEST(FootCollisionNearest, GeneratedTerrainsGiveFreeBallAndBoundaryPoint) {
+  using terrains::TerrainType;
+  std::mt19937_64 rng(13);
+  for (const TerrainType type : {TerrainType::kRough, TerrainType::kHills, TerrainType::kStairsUp,
+                                 TerrainType::kSteppingStones, TerrainType::kObstacles}) {
+    terrains::GeneratorParams params;
+    params.size_x = params.size_y = 4.0;
+    params.cell_size = 0.05;
+    params.difficulty = 1.0;
+    params.seed = 4;
+    const Heightfield terrain = terrains::Generate(type, params);
+    std::uniform_real_distribution<double> uxy(0.2, 3.8), uz(-0.06, 0.06), unit(-1.0, 1.0);
+    for (int k = 0; k < 300; ++k) {
+      const double x = uxy(rng), y = uxy(rng);
+      const Vec3 c(x, y, terrain.Height(x, y) + uz(rng));
+      const TerrainProximity prox = NearestTerrainPoint(terrain, c, 1.0);
+      const double d = std::abs(prox.distance);
+      SCOPED_TRACE(::testing::Message() << terrains::TerrainTypeName(type)
+                                        << " c = " << c.transpose() << " d = " << prox.distance);
+      ASSERT_EQ(prox.distance < 0.0, Inside(terrain, c));
+      EXPECT_NEAR((c - prox.p_W).norm(), d, 1e-12);
+      EXPECT_TRUE(OnBoundary(terrain, prox.p_W));
+      int wrong_side = 0;
+      for (int m = 0; m < 500; ++m) {
+        Vec3 u(unit(rng), unit(rng), unit(rng));
+        if (u.squaredNorm() > 1.0) continue;
+        const Vec3 sample = c + (d * (1.0 - 1e-6) - 1e-9) * u;
+        if (Inside(terrain, sample) != Inside(terrain, c)) ++wrong_side;
+      }
+      EXPECT_EQ(wrong_side, 0);
+    }
+  }
+}
+
+TEST_F(FootCollisionTest, BeyondTheGridTheBorderContinues) {
+  // A slope along y only: clamping in x continues the same plane past the x edges.
+  constexpr double kSlope = 0.2;
+  const Heightfield ramp = FieldOf(
+      11, 11, 0.1, Eigen::Vector2d::Zero(), [](double, double y) { return kSlope * y; },
+      Interpolation::kSmooth);
+  const Vec3 n = Vec3(0.0, -kSlope, 1.0).normalized();
+  for (const double x : {1.0 + 3.0, -5.0, 1e9, -1e12}) {
+    const Vec3 c = Vec3(x, 0.5, kSlope * 0.5) + 0.02 * n;
+    const ContactSet contacts = CollideOne(ramp, c);
+    ASSERT_EQ(contacts.count, 1) << "x = " << x;
+    EXPECT_NEAR(contacts.contacts[0].depth, r() - 0.02, 1e-9);
+    EXPECT_NEAR((contacts.contacts[0].n_W - n).norm(), 0.0, 1e-9);
+  }
+  // Past the far corner: level at the corner vertex's height.
+  ContactSet contacts = CollideOne(ramp, Vec3(5.0, 5.0, kSlope * 1.0 + 0.02));
+  ASSERT_EQ(contacts.count, 1);
+  EXPECT_EQ(contacts.contacts[0].n_W, Vec3::UnitZ());
+  EXPECT_NEAR(contacts.contacts[0].depth, r() - 0.02, 1e-12);
+
+  // Blocky: a riser along x (step at y = 0.5) continues past the x edge; the far vertex row and
+  // column are used by no cell (a blocky top is its low corner's height), so they must not show.
+  const Heightfield ledge = FieldOf(
+      11, 11, 0.1, Eigen::Vector2d::Zero(),
+      [](double x, double y) { return x > 0.95 || y > 0.95 ? 0.5 : (y >= 0.5 - 1e-9 ? 0.1 : 0.0); },
+      Interpolation::kBlocky);
+  contacts = CollideOne(ledge, Vec3(3.0, 0.48, 0.05));
+  ASSERT_EQ(contacts.count, 1);
+  EXPECT_NEAR((contacts.contacts[0].n_W - Vec3(0.0, -1.0, 0.0)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(contacts.contacts[0].depth, r() - 0.02, 1e-12);
+  for (const Vec3& c : {Vec3(1.005, 0.7, 0.12), Vec3(2.5, 0.7, 0.12), Vec3(0.7, 1.005, 0.12),
+                        Vec3(9.0, 9.0, 0.12)}) {
+    contacts = CollideOne(ledge, c);
+    ASSERT_EQ(contacts.count, 1) << c.transpose();
+    EXPECT_EQ(contacts.contacts[0].n_W, Vec3::UnitZ());
+    EXPECT_NEAR(contacts.contacts[0].depth, r() - 0.02, 1e-12);
+  }
+  // A non-finite foot gets no contact.
+  EXPECT_EQ(CollideOne(ledge, Vec3(std::nan(""), 0.5, 0.0)).count, 0);
+  EXPECT_EQ(CollideOne(ledge, Vec3(0.5, 0.5, -std::numeric_limits<double>::infinity())).count, 0);
+}
+
+TEST_F(FootCollisionTest, StandingRobotTouchesWithEachShank) {
+  const Heightfield flat = FieldOf(
+      40, 40, 0.1, Eigen::Vector2d(-2.0, -2.0), [](double, double) { return 0.0; },
+      Interpolation::kSmooth);
+  data_.q = NeutralConfiguration();
+  data_.q.tail<kNumJoints>() = robots::AnymalCStandingPose();
+  data_.v.setZero();
+  ForwardKinematics(model_, &data_);
+  double lowest = data_.p_WF[0].z();
+  for (int l = 1; l < kNumLegs; ++l) lowest = std::min(lowest, data_.p_WF[l].z());
+  data_.q[2] += r() - 0.002 - lowest;  // lowest foot 2 mm into the ground
+  ForwardKinematics(model_, &data_);
+  ContactSet contacts;
+  CollideFeet(model_, flat, data_, &contacts);
+  ASSERT_EQ(contacts.count, kNumLegs);
+  for (int l = 0; l < kNumLegs; ++l) {
+    EXPECT_EQ(contacts.contacts[l].leg, l);
+    EXPECT_EQ(contacts.contacts[l].body, 1 + 3 * l + 2);
+    EXPECT_NEAR(contacts.contacts[l].depth, r() - data_.p_WF[l].z(), 1e-12);
+  }
+}
+
+TEST_F(FootCollisionTest, DoesNotAllocate) {
+  terrains::GeneratorParams params;
+  params.difficulty = 1.0;
+  const Heightfield stairs = terrains::Generate(terrains::TerrainType::kStairsUp, params);
+  const Heightfield rough = terrains::Generate(terrains::TerrainType::kRough, params);
+  std::mt19937_64 rng(1);
+  std::uniform_real_distribution<double> uxy(-1.0, 9.0), uz(-0.05, 0.05);
+  ContactSet contacts;
+  int found = 0;
+  const testing::AllocationScope scope;
+  for (int k = 0; k < 200; ++k) {
+    for (int l = 0; l < kNumLegs; ++l) {
+      const double x = uxy(rng), y = uxy(rng);
+      data_.p_WF[l] = Vec3(x, y, stairs.Height(x, y) + uz(rng));
+    }
+    contacts.Clear();
+    CollideFeet(model_, k % 2 == 0 ? stairs : rough, data_, &contacts);
+    found += contacts.count;
+  }
+  EXPECT_EQ(scope.Count(), 0);
+  EXPECT_GT(found, 0);
+}
+
+}  // namespace
+}  // namespace springbok::engine
