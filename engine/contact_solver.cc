@@ -34,7 +34,14 @@ void FinishBlock(const ArrowFactor& factor, const VecV& v_free, ConstraintBlock*
   } else {
     blk->K.setZero();
   }
-  blk->W = factor.schur.matrixL().solve(Mat36(Y).transpose());
+  // W = L^-1 Y^T by forward substitution (fixed size; Eigen's triangular solve dispatches to its
+  // general blocked kernel here).
+  const Mat6 L = factor.schur.matrixL();
+  for (int r = 0; r < 6; ++r) {
+    Eigen::Matrix<double, 1, 3> row = Y.col(r).transpose();
+    for (int k = 0; k < r; ++k) row -= L(r, k) * blk->W.row(k);
+    blk->W.row(r) = row / L(r, r);
+  }
   blk->G.noalias() = blk->W.transpose() * blk->W;
   if (blk->leg >= 0) blk->G.noalias() += blk->K * blk->Jl.transpose();
   if (blk->rows == 3) blk->G_inv = blk->G.inverse();
