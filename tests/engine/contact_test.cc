@@ -16,6 +16,7 @@
 #include "robots/anymal_c.h"
 #include "terrains/generators.h"
 #include "tests/support/alloc_counter.h"
+#include "tests/support/mechanics.h"
 
 namespace springbok::engine {
 namespace {
@@ -55,17 +56,10 @@ double MaxPenetration(const Data& d) {
   return depth;
 }
 
-double KineticEnergy(const Model& model, Data* d) {
-  ForwardKinematics(model, d);
-  double e = 0.0;
-  for (int b = 0; b < kNumBodies; ++b) e += model.inertia[b].KineticEnergy(d->v_body[b]);
-  return e;
-}
-
 // Kinetic + gravitational + PD-spring energy (the PD spring is a conservative part of the
 // actuator; its damping and the contacts may only take energy out).
 double MechanicalEnergy(const Model& model, Data* d) {
-  double e = KineticEnergy(model, d);
+  double e = testing::KineticEnergy(model, d);
   for (int b = 0; b < kNumBodies; ++b) {
     const Vec3 c = d->X_WB[b].ActPoint(model.inertia[b].Com());
     e -= model.inertia[b].mass * model.options.gravity.dot(c);
@@ -238,7 +232,7 @@ TEST(ContactTest, DISABLED_StressOnEveryTerrain) {
       ASSERT_TRUE(d.q.allFinite() && d.v.allFinite())
           << terrains::TerrainTypeName(type) << " step " << i;
       worst_depth = std::max(worst_depth, MaxPenetration(d));
-      worst_energy = std::max(worst_energy, KineticEnergy(model, &d));
+      worst_energy = std::max(worst_energy, testing::KineticEnergy(model, &d));
       const bool fallen = d.q[2] - terrain.Height(d.q[0], d.q[1]) < 0.15 ||
                           BaseRotation(d.q)(2, 2) < 0.0 ||
                           (d.q.head<2>() - Centre(terrain)).norm() > 3.0;

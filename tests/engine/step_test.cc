@@ -14,6 +14,7 @@
 #include "engine/kinematics.h"
 #include "robots/anymal_c.h"
 #include "tests/support/alloc_counter.h"
+#include "tests/support/mechanics.h"
 #include "tests/support/random_state.h"
 
 namespace springbok::engine {
@@ -27,13 +28,6 @@ Force WorldMomentum(const Model& model, Data* data) {
     h += data->X_WB[b].Act(model.inertia[b] * data->v_body[b]);
   }
   return h;
-}
-
-double KineticEnergy(const Model& model, Data* data) {
-  ForwardKinematics(model, data);
-  double e = 0.0;
-  for (int b = 0; b < kNumBodies; ++b) e += model.inertia[b].KineticEnergy(data->v_body[b]);
-  return e;
 }
 
 Vec3 CentreOfMass(const Model& model, Data* data) {
@@ -110,12 +104,13 @@ TEST(StepTest, FreeFlightStepConservesEnergyAndMomentum) {
   std::mt19937_64 rng(6);
   data.q = testing::RandomConfiguration(model, &rng);
   data.v = testing::RandomVelocity(&rng, 1.0);
-  const double e0 = KineticEnergy(model, &data);
+  const double e0 = testing::KineticEnergy(model, &data);
   const Force h0 = WorldMomentum(model, &data);
   double max_drift = 0.0;
   for (int i = 0; i < 10000; ++i) {
     Step(model, &data);
-    if (i % 100 == 99) max_drift = std::max(max_drift, std::abs(KineticEnergy(model, &data) - e0));
+    if (i % 100 == 99)
+      max_drift = std::max(max_drift, std::abs(testing::KineticEnergy(model, &data) - e0));
   }
   EXPECT_LT(max_drift, 1e-4 * e0);
   const Force h1 = WorldMomentum(model, &data);
