@@ -8,6 +8,7 @@ packages=(
   libeigen3-dev libtbb-dev libfcl-dev libccd-dev
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   libyaml-cpp-dev libcli11-dev liburdfdom-dev
+  liblbfgspp-dev libboost-dev
   # Independent references used only by the tests and the side-by-side benchmarks.
   libdart-utils-urdf-dev libmujoco-dev
 )

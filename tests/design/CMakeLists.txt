@@ -1,0 +1,1 @@
+# Tests of design/ (GP, acquisition, BayesOpt, test functions).

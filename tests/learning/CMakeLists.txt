@@ -1,0 +1,1 @@
+# Tests of learning/ (nn, ppo, later distill, env, export).
