@@ -7,6 +7,7 @@
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <array>
 #include <memory>
 #include <random>
 #include <vector>
@@ -19,6 +20,8 @@
 #include "engine/rnea.h"
 #include "engine/step.h"
 #include "robots/anymal_c.h"
+#include "robots/cam_knee.h"
+#include "robots/standing.h"
 #include "terrains/generators.h"
 #include "tests/support/alloc_counter.h"
 #include "tests/support/random_state.h"
@@ -63,6 +66,22 @@ class EngineFixture : public benchmark::Fixture {
     state.counters["allocs_per_iter"] =
         benchmark::Counter(static_cast<double>(scope.Count()) / state.iterations());
     state.SetItemsProcessed(state.iterations());
+  }
+
+  // Steps the ring of states in the air under PD towards random targets, with or without the
+  // paper's cam spring on all knees.
+  void StepInTheAir(benchmark::State& state, bool springs) {
+    std::mt19937_64 rng(2);
+    for (Data& d : states_) {
+      d.q = testing::RandomConfiguration(model_, &rng);
+      d.v.setZero();
+      d.q_target = model_.q_stand + testing::RandomForce(&rng, 0.3).tail<engine::kNumJoints>();
+      if (springs) robots::SetCamDesign(robots::CamKneeParams{}, robots::PaperCamDesign(), &d);
+    }
+    Run(state, [&](Data* d, const engine::VecV&) {
+      engine::Step(model_, d);
+      benchmark::DoNotOptimize(d->q);
+    });
   }
 
   Model model_;
@@ -121,16 +140,37 @@ BENCHMARK_F(EngineFixture, BM_MassMatrixSolveDenseCholesky)(benchmark::State& st
 // A whole contact-free step (FK, bias, CRBA, implicit PD, factor, solve, integrate) of a robot in
 // the air under PD towards random targets.
 BENCHMARK_F(EngineFixture, BM_StepNoContact)(benchmark::State& state) {
-  std::mt19937_64 rng(2);
-  for (Data& d : states_) {
-    d.q = testing::RandomConfiguration(model_, &rng);
-    d.v.setZero();
-    d.q_target = model_.q_stand + testing::RandomForce(&rng, 0.3).tail<engine::kNumJoints>();
+  StepInTheAir(state, false);
+}
+
+// The same with the paper's cam spring on all four knees (the springs' cost is the ratio).
+BENCHMARK_F(EngineFixture, BM_StepNoContactSprings)(benchmark::State& state) {
+  StepInTheAir(state, true);
+}
+
+// The spring torque of four knees from their tables, as the step evaluates it.
+BENCHMARK_F(EngineFixture, BM_KneeSpringTorque)(benchmark::State& state) {
+  std::array<engine::JointSpringTable, engine::kNumLegs> springs;
+  const robots::CamKneeParams params;
+  for (int l = 0; l < engine::kNumLegs; ++l) {
+    robots::CamDesign design = robots::PaperCamDesign();
+    design.q_bar += 0.05 * l;
+    springs[l] = robots::CamKneeTable(params, design).spring();
   }
-  Run(state, [&](Data* d, const engine::VecV&) {
-    engine::Step(model_, d);
-    benchmark::DoNotOptimize(d->q);
-  });
+  const testing::AllocationScope scope;
+  double q = 0.4;
+  for (auto _ : state) {
+    for (int l = 0; l < engine::kNumLegs; ++l) {
+      double tau, rate;
+      springs[l].TorqueAndRate(q + 0.1 * l, &tau, &rate);
+      benchmark::DoNotOptimize(tau);
+      benchmark::DoNotOptimize(rate);
+    }
+    q = q < 2.0 ? q + 0.013 : 0.4;
+  }
+  state.counters["allocs_per_iter"] =
+      benchmark::Counter(static_cast<double>(scope.Count()) / state.iterations());
+  state.SetItemsProcessed(state.iterations());
 }
 
 // A robot standing still on flat ground: four foot contacts, sticking, warm-started.
@@ -142,42 +182,53 @@ class StandingFixture : public benchmark::Fixture {
     params.difficulty = difficulty_;
     terrain_ = std::make_unique<terrains::Heightfield>(terrains::Generate(type_, params));
     data_ = std::make_unique<Data>(model_);
-    engine::ForwardKinematics(model_, data_.get());
-    double lowest = 0.0;
-    for (const engine::Vec3& p : data_->p_WF) lowest = std::min(lowest, p.z());
-    data_->q[0] = data_->q[1] = 4.0;  // tile centre
-    data_->q[2] = terrain_->Height(4.0, 4.0) + model_.foot_radius - lowest;
+    if (springs_) {
+      robots::SetCamDesign(robots::CamKneeParams{}, robots::PaperCamDesign(), data_.get());
+    }
+    robots::PlaceStanding(model_, *terrain_, 4.0, 4.0, data_.get());  // tile centre
     for (int i = 0; i < 400; ++i) engine::Step(model_, *terrain_, data_.get());
     start_ = *data_;
   }
 
  protected:
+  void RunSteps(benchmark::State& state) {
+    const testing::AllocationScope scope;
+    int i = 0;
+    for (auto _ : state) {
+      engine::Step(model_, *terrain_, data_.get());
+      benchmark::DoNotOptimize(data_->q);
+      if (++i == 1000) {  // stay near the settled state
+        state.PauseTiming();
+        data_->q = start_.q;
+        data_->v = start_.v;
+        i = 0;
+        state.ResumeTiming();
+      }
+    }
+    state.counters["allocs_per_iter"] =
+        benchmark::Counter(static_cast<double>(scope.Count()) / state.iterations());
+    state.counters["contacts"] = data_->contacts.count;
+    state.SetItemsProcessed(state.iterations());
+  }
+
   terrains::TerrainType type_ = terrains::TerrainType::kFlat;
   double difficulty_ = 0.0;
+  bool springs_ = false;  // the paper's cam on all knees
   Model model_;
   std::unique_ptr<terrains::Heightfield> terrain_;
   std::unique_ptr<Data> data_;
   Data start_{robots::AnymalC()};
 };
 
-BENCHMARK_F(StandingFixture, BM_StepStandingFlat)(benchmark::State& state) {
-  const testing::AllocationScope scope;
-  int i = 0;
-  for (auto _ : state) {
-    engine::Step(model_, *terrain_, data_.get());
-    benchmark::DoNotOptimize(data_->q);
-    if (++i == 1000) {  // stay near the settled state
-      state.PauseTiming();
-      data_->q = start_.q;
-      data_->v = start_.v;
-      i = 0;
-      state.ResumeTiming();
-    }
-  }
-  state.counters["allocs_per_iter"] =
-      benchmark::Counter(static_cast<double>(scope.Count()) / state.iterations());
-  state.counters["contacts"] = data_->contacts.count;
-  state.SetItemsProcessed(state.iterations());
+BENCHMARK_F(StandingFixture, BM_StepStandingFlat)(benchmark::State& state) { RunSteps(state); }
+
+// The same with the paper's cam spring on all four knees.
+class StandingSpringsFixture : public StandingFixture {
+ public:
+  StandingSpringsFixture() { springs_ = true; }
+};
+BENCHMARK_F(StandingSpringsFixture, BM_StepStandingFlatSprings)(benchmark::State& state) {
+  RunSteps(state);
 }
 
 BENCHMARK_F(StandingFixture, BM_CollideFeetFlat)(benchmark::State& state) {

@@ -7,6 +7,7 @@ add_library(springbok_engine STATIC
   crba.cc
   data.cc
   foot_collision.cc
+  joint_spring.cc
   kinematics.cc
   model.cc
   rnea.cc

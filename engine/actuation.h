@@ -35,7 +35,13 @@ AffineJointTorque PdMotorTorque(const Model& model, const Data& data);
 /// pushing in the direction of `sign` (+1 or -1).
 double AvailableTorque(double torque_limit, double velocity_limit, double qd, double sign);
 
-/// Passive joint torque (viscous damping, implicit): tau = -d v+ = -d qd - dt d a.
-AffineJointTorque PassiveTorque(const Model& model, const Data& data);
+/// Passive joint torque: viscous damping, implicit, tau = -d v+ = -d qd - dt d a, plus the knee
+/// springs of data.knee_spring, linearised about the start of the step:
+///   tau_s(q+) ~ tau_s(q) + k_q dt (qd + dt a),  k_q = d(tau_s)/dq,
+/// implicit where the spring stiffens (k_q < 0, the spring's own stiffness adds to the
+/// diagonal), explicit where k_q >= 0 (slack, or a cam whose lever arm shrinks) so that the
+/// factorised matrix stays positive definite. The springs' part alone is returned in *spring
+/// (zero on HAA and HFE).
+AffineJointTorque PassiveTorque(const Model& model, const Data& data, AffineJointTorque* spring);
 
 }  // namespace springbok::engine

@@ -31,6 +31,7 @@ Data::Data(const Model& model)
       vdot(VecV::Zero()),
       tau_motor(VecJ::Zero()),
       tau_passive(VecJ::Zero()),
+      tau_spring(VecJ::Zero()),
       joint_limit_torque(VecJ::Zero()) {
   foot_friction.fill(model.options.friction);
   body_friction = model.options.friction;

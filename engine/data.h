@@ -9,6 +9,7 @@
 #include <memory>
 
 #include "engine/contact.h"
+#include "engine/joint_spring.h"
 #include "engine/model.h"
 #include "engine/spatial.h"
 
@@ -61,6 +62,9 @@ struct Data {
   Vec3 external_torque_W = Vec3::Zero();       // applied to the base, in W (N m)
   std::array<double, kNumLegs> foot_friction;  // Coulomb coefficient of each foot on the terrain
   double body_friction = 0.0;                  // ... of the other shapes
+  /// Parallel spring of each knee, over its flexion (Model::knee_flexion_sign); the rigid
+  /// baseline (no spring) by default. Set per instance, e.g. by robots::SetCamDesign().
+  std::array<JointSpringTable, kNumLegs> knee_spring;
 
   // ---- kinematics (ForwardKinematics) ------------------------------------------------------
   std::array<Transform, kNumBodies> X_PB;  // pose of each body in its parent (X_WB for body 0)
@@ -78,7 +82,8 @@ struct Data {
   VecV tau;            // generalised force applied in the last step (actuation + passive)
   VecV vdot;           // generalised acceleration of the last step
   VecJ tau_motor;      // motor torque of the last step (N m), excluding springs
-  VecJ tau_passive;    // passive joint torque of the last step (damping, springs) (N m)
+  VecJ tau_passive;    // passive joint torque of the last step (damping + springs) (N m)
+  VecJ tau_spring;     // of which the knee springs (N m; zero on HAA and HFE)
   ArrowFactor factor;  // of M + diag(0, implicit PD terms) (FactorMassMatrix)
 
   // ---- contacts (the step with a terrain) --------------------------------------------------

@@ -58,6 +58,12 @@ void Validate(const Model& model) {
       fail("joint " + name + " has negative PD gains");
     }
   }
+  for (int l = 0; l < kNumLegs; ++l) {
+    if (std::abs(model.knee_flexion_sign[l]) != 1.0) {
+      fail("knee_flexion_sign[" + std::to_string(l) + "] = " +
+           std::to_string(model.knee_flexion_sign[l]) + " (must be +1 or -1)");
+    }
+  }
   if (!(model.foot_radius > 0.0)) fail("foot radius must be > 0");
   if (!(model.options.dt > 0.0) || !std::isfinite(model.options.dt)) {
     fail("options.dt = " + std::to_string(model.options.dt) + " (must be > 0)");

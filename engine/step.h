@@ -14,13 +14,14 @@ void Integrate(const Model& model, Data* data);
 
 /// Advances data by one step of model.options.dt on `terrain`:
 ///   ForwardKinematics -> BiasForces -> MassMatrix -> collision (feet, bodies) -> motor and
-///   passive torques (implicit PD and damping) -> factor H = M + dt Kd + dt^2 Kp -> free velocity
+///   passive torques (implicit PD, damping, knee springs) -> factor H = M + dt Kd + dt^2 Kp (+ the
+///   springs' and damping's diagonal) -> free velocity
 ///   -> contacts and joint limits (engine/contact_solver.h) -> torque saturation check -> new
 ///   velocity -> position correction (split) -> Integrate.
 /// Inputs are data->q_target, qd_target, tau_feedforward and the external wrench. Afterwards
 /// data->tau_motor holds the motor torque that was applied (within the torque-speed envelope of
-/// engine/actuation.h),
-/// data->tau_passive the passive torque, data->vdot the mean acceleration over the step and the
+/// engine/actuation.h), data->tau_passive the passive torque (damping + springs),
+/// data->tau_spring the knee springs' part of it, data->vdot the mean acceleration over the step and the
 /// contact results their forces. Performs no heap allocation on the common path (feet only).
 void Step(const Model& model, const terrains::Heightfield& terrain, Data* data);
 

@@ -7,6 +7,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "robots/standing.h"
+
 namespace springbok::robots {
 namespace {
 
@@ -164,83 +166,89 @@ CamKneeTable::CamKneeTable(const CamKneeParams& params, const CamDesign& design)
   SetDesign(params, design);
 }
 
-void CamKneeTable::SetDesign(const CamKneeParams& params, const CamDesign& design) {
+namespace {
+
+using SpringNodes = std::array<engine::JointSpringTable::Node, engine::JointSpringTable::kNumNodes>;
+
+void CheckRange(const CamKneeParams& params) {
   if (!(params.q_max > params.q_min)) {
     ThrowInvalid("q_max (" + std::to_string(params.q_max) + ") must exceed q_min (" +
                  std::to_string(params.q_min) + ")");
   }
-  // Built into locals and committed at the end, so that a throwing design leaves the table as it
-  // was.
-  const double h = (params.q_max - params.q_min) / kNumSegments;
-  std::array<std::array<double, 6>, kNumSegments> coeffs;
+}
 
+// The wire's path length (up to a constant), lever arm and its rate at the table's nodes, for the
+// cam of `design` (q_bar unused).
+SpringNodes PathNodes(const CamKneeParams& params, const CamDesign& design) {
+  const double h = (params.q_max - params.q_min) / CamKneeTable::kNumSegments;
+  const EllipseArc arc(design.a, design.b);
+  SpringNodes nodes;
+  for (int i = 0; i <= CamKneeTable::kNumSegments; ++i) {
+    const double q = i == CamKneeTable::kNumSegments ? params.q_max : params.q_min + i * h;
+    const CamGeometry g = Geometry(params, design.a, design.b, design.phi0, arc, q);
+    nodes[i] = {g.path_length, g.lever_arm, g.lever_arm_rate};
+  }
+  return nodes;
+}
+
+// dl = path - L0 with L0 = path(q_bar), so that dl(q_bar) = 0.
+void ShiftToRestAngle(const CamKneeParams& params, const CamDesign& design, SpringNodes* nodes) {
   const EllipseArc arc(design.a, design.b);
   const double path_bar =
       Geometry(params, design.a, design.b, design.phi0, arc, design.q_bar).path_length;
-  // Node values scaled to the unit segment: y, h y', h^2 y''.
-  auto node = [&](int i, double* y, double* dy, double* d2y) {
-    const double q = i == kNumSegments ? params.q_max : params.q_min + i * h;
-    const CamGeometry g = Geometry(params, design.a, design.b, design.phi0, arc, q);
-    *y = g.path_length - path_bar;
-    *dy = h * g.lever_arm;
-    *d2y = h * h * g.lever_arm_rate;
-  };
-  double y0, dy0, d2y0;
-  node(0, &y0, &dy0, &d2y0);
-  for (int i = 0; i < kNumSegments; ++i) {
-    double y1, dy1, d2y1;
-    node(i + 1, &y1, &dy1, &d2y1);
-    // Quintic Hermite: P(t) = sum c_j t^j with P, P', P'' given at t = 0 and t = 1.
-    std::array<double, 6>& c = coeffs[i];
-    c[0] = y0;
-    c[1] = dy0;
-    c[2] = 0.5 * d2y0;
-    const double r0 = y1 - c[0] - c[1] - c[2];  // P(1) - (c0 + c1 + c2)
-    const double r1 = dy1 - c[1] - 2.0 * c[2];  // P'(1) - (c1 + 2 c2)
-    const double r2 = d2y1 - 2.0 * c[2];        // P''(1) - 2 c2
-    c[3] = 10.0 * r0 - 4.0 * r1 + 0.5 * r2;
-    c[4] = -15.0 * r0 + 7.0 * r1 - r2;
-    c[5] = 6.0 * r0 - 3.0 * r1 + 0.5 * r2;
-    y0 = y1;
-    dy0 = dy1;
-    d2y0 = d2y1;
-  }
-  design_ = design;
-  spring_stiffness_ = params.spring_stiffness;
-  q_min_ = params.q_min;
-  q_max_ = params.q_max;
-  inv_h_ = 1.0 / h;
-  coeffs_ = coeffs;
+  for (engine::JointSpringTable::Node& n : *nodes) n.dl -= path_bar;
 }
 
-void CamKneeTable::Interpolate(double q, double* dl, double* dl_dq, double* d2l_dq2) const {
-  // As Torque(), plus the second derivative (zero beyond the range).
-  int i;
-  double t, q_in;
-  Locate(q, &i, &t, &q_in);
-  const std::array<double, 6>& c = coeffs_[i];
-  const double t2 = t * t;
-  const double y = (c[0] + c[1] * t) + t2 * ((c[2] + c[3] * t) + t2 * (c[4] + c[5] * t));
-  const double dy =
-      (c[1] + 2.0 * c[2] * t) + t2 * ((3.0 * c[3] + 4.0 * c[4] * t) + t2 * (5.0 * c[5]));
-  const double d2y = (2.0 * c[2] + 6.0 * c[3] * t) + t2 * (12.0 * c[4] + 20.0 * c[5] * t);
-  *dl_dq = dy * inv_h_;
-  *dl = y + *dl_dq * (q - q_in);
-  *d2l_dq2 = q == q_in ? d2y * inv_h_ * inv_h_ : 0.0;
+}  // namespace
+
+void CamKneeTable::SetDesign(const CamKneeParams& params, const CamDesign& design) {
+  CheckRange(params);
+  // Nodes are built first and committed at the end, so that a throwing design leaves the table as
+  // it was.
+  SpringNodes nodes = PathNodes(params, design);
+  ShiftToRestAngle(params, design, &nodes);
+  design_ = design;
+  spring_.Set(params.spring_stiffness, params.q_min, params.q_max, nodes);
+}
+
+void SetCamDesign(const CamKneeParams& params, const std::array<CamDesign, 4>& designs,
+                  engine::Data* data) {
+  CheckRange(params);
+  std::array<engine::JointSpringTable, engine::kNumLegs> springs;
+  std::array<SpringNodes, engine::kNumLegs> paths;
+  for (int l = 0; l < engine::kNumLegs; ++l) {
+    const CamDesign& d = designs[l];
+    if (d.a == 0.0 && d.b == 0.0) continue;  // rigid baseline: no spring
+    int same = -1;                           // an earlier leg with the same cam
+    for (int k = 0; k < l && same < 0; ++k) {
+      const CamDesign& e = designs[k];
+      if (e.a == d.a && e.b == d.b && e.phi0 == d.phi0) same = k;
+    }
+    paths[l] = same >= 0 ? paths[same] : PathNodes(params, d);
+    SpringNodes nodes = paths[l];
+    ShiftToRestAngle(params, d, &nodes);
+    springs[l].Set(params.spring_stiffness, params.q_min, params.q_max, nodes);
+  }
+  data->knee_spring = springs;
+}
+
+void SetCamDesign(const CamKneeParams& params, const CamDesign& design, engine::Data* data) {
+  SetCamDesign(params, {design, design, design, design}, data);
 }
 
 CamKneeState CamKneeTable::Evaluate(double q) const {
   double dl, dl_dq, d2l_dq2;
-  Interpolate(q, &dl, &dl_dq, &d2l_dq2);
+  spring_.Interpolate(q, &dl, &dl_dq, &d2l_dq2);
+  const double k_s = spring_.stiffness();
   CamKneeState s;
   s.elongation = dl;
   s.lever_arm = dl_dq;
   const double stretch = std::max(dl, 0.0);
-  s.force = spring_stiffness_ * stretch;
-  s.energy = 0.5 * spring_stiffness_ * stretch * stretch;
+  s.force = k_s * stretch;
+  s.energy = 0.5 * k_s * stretch * stretch;
   s.torque = -s.force * dl_dq;
   const double taut = dl > 0.0 ? 1.0 : 0.0;
-  s.torque_rate = -spring_stiffness_ * (taut * dl_dq * dl_dq + stretch * d2l_dq2);
+  s.torque_rate = -k_s * (taut * dl_dq * dl_dq + stretch * d2l_dq2);
   return s;
 }
 
@@ -267,8 +275,9 @@ CamConstraints EvaluateCamConstraints(const CamKneeParams& params, const CamDesi
     c[4] = c[5] = -1.0;
     return c;
   }
-  // The lever arm is positive, so dl is increasing and its maximum is at q_max.
-  const double dl_max = std::max(EvaluateCamKnee(params, design, params.q_max).elongation, 0.0);
+  // The lever arm is positive, so dl is increasing and its maximum is at q_rated_max.
+  const double dl_max =
+      std::max(EvaluateCamKnee(params, design, params.q_rated_max).elongation, 0.0);
   c[4] = 1.0 - dl_max / params.max_spring_travel;
   c[5] = 1.0 - params.spring_stiffness * dl_max / params.max_spring_force;
   return c;
@@ -315,6 +324,21 @@ double FirstPrinciplesCamRadius(double knee_torque, double q, double q_bar, doub
     ThrowInvalid(os.str());
   }
   return std::sqrt(knee_torque / (k_s * (q - q_bar)));
+}
+
+CamDesign FirstPrinciplesCamDesign(const engine::Model& model, const CamKneeParams& params,
+                                   const engine::VecJ& q_joints) {
+  const engine::VecJ tau = StaticStandingTorque(model, q_joints);
+  double hold = 0.0, flexion = 0.0;  // means over the legs, in flexion coordinates
+  for (int l = 0; l < engine::kNumLegs; ++l) {
+    const int j = engine::kJointsPerLeg * l + 2;
+    const double sign = model.knee_flexion_sign[l];
+    hold += -sign * tau[j] / engine::kNumLegs;  // the extending torque that holds the knee
+    flexion += KneeFlexion(q_joints[j], sign) / engine::kNumLegs;
+  }
+  CamDesign design;
+  design.a = design.b = FirstPrinciplesCamRadius(hold, flexion, 0.0, params.spring_stiffness);
+  return design;
 }
 
 }  // namespace springbok::robots

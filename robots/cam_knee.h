@@ -30,6 +30,9 @@
 #include <array>
 #include <string_view>
 
+#include "engine/data.h"
+#include "engine/joint_spring.h"
+
 namespace springbok::robots {
 
 /// Mounting, spring and design-space numbers shared by all designs (not optimised).
@@ -38,13 +41,18 @@ struct CamKneeParams {
   Eigen::Vector2d p_KA{-0.20, 0.0};  ///< spring anchor A on the thigh, in K (m).
   double q_min = 0.0;                ///< lower end of the tabulated flexion range (rad).
   double q_max = 2.8;                ///< upper end of the tabulated flexion range (rad).
-  // Constraints c(d) >= 0. All numbers below are our assumptions, not the paper's.
-  double max_cam_along_shank = 0.09;    ///< cam half-extent along the shank axis (m).
-  double max_cam_across_shank = 0.075;  ///< cam half-extent across the shank axis (m).
+  // Constraints c(d) >= 0. All numbers below are our assumptions, not the paper's, sized so that
+  // the paper's designs are feasible: its build (PaperCamDesign()) and its first-principles
+  // circle (r = 9.02 cm, q_bar = 0; ours for ANYmal C is FirstPrinciplesCamDesign()). The spring's
+  // rating applies over the knee's working range (ANYmal's gaits flex the knee to ~1.3 rad on
+  // average, paper Sec. IV-B); the table still covers [q_min, q_max] for falls and crouches.
+  double max_cam_along_shank = 0.095;   ///< cam half-extent along the shank axis (m).
+  double max_cam_across_shank = 0.095;  ///< cam half-extent across the shank axis (m).
   double min_aspect_ratio = 0.25;       ///< min(a, b) / max(a, b), or a = b = 0 (1).
   double min_free_wire = 0.05;          ///< |A| - max(a, b): free wire before the cam (m).
-  double max_spring_travel = 0.20;      ///< spring elongation over [q_min, q_max] (m).
-  double max_spring_force = 1000.0;     ///< rated spring force over [q_min, q_max] (N).
+  double q_rated_max = 2.2;             ///< the knee's working range ends here (rad).
+  double max_spring_travel = 0.20;      ///< spring elongation over [q_min, q_rated_max] (m).
+  double max_spring_force = 1000.0;     ///< rated spring force over [q_min, q_rated_max] (N).
 };
 
 /// Design vector d = [qbar, a, b, phi0] (paper Sec. II-A). All zero is the rigid baseline.
@@ -103,17 +111,16 @@ struct CamKneeState {
 /// tests and table building, not for the simulation step.
 CamKneeState EvaluateCamKnee(const CamKneeParams& params, const CamDesign& design, double q);
 
-/// tau_s(q) of one design, tabulated when the design is set. dl(q) is interpolated by quintic
-/// Hermite polynomials on a uniform grid over [q_min, q_max], matching dl, d(dl)/dq and
-/// d^2(dl)/dq^2 at the nodes; the torque is -k_s max(dl, 0) d(dl)/dq of that interpolant, so it is
-/// exactly -dE/dq of the table's own energy and its only kink is at dl = 0, as in the exact model.
-/// Outside [q_min, q_max] dl continues linearly. With the default range, matches EvaluateCamKnee()
-/// to 1e-6 |tau| + 1e-6 N m for designs inside CamDesignBounds{} that satisfy the aspect-ratio
-/// constraint (tested; the worst case, a = 4 b, is at 0.03 of that tolerance).
-/// No heap allocation anywhere; Torque() is O(1).
+/// tau_s(q) of one design, tabulated when the design is set: dl(q) sampled exactly (value, lever
+/// arm and its rate) at the nodes of an engine::JointSpringTable, whose quintic Hermite
+/// interpolant gives the torque -k_s max(dl, 0) d(dl)/dq, exactly -dE/dq of the table's own energy,
+/// with its only kink at dl = 0 as in the exact model. Outside [q_min, q_max] dl continues
+/// linearly. With the default range, matches EvaluateCamKnee() to 1e-6 |tau| + 1e-6 N m for
+/// designs inside CamDesignBounds{} that satisfy the aspect-ratio constraint (tested; the worst
+/// case, a = 4 b, is at 0.03 of that tolerance). No heap allocation anywhere; Torque() is O(1).
 class CamKneeTable {
  public:
-  static constexpr int kNumSegments = 96;
+  static constexpr int kNumSegments = engine::JointSpringTable::kNumSegments;
 
   /// The rigid baseline (zero torque) with default params.
   CamKneeTable();
@@ -121,48 +128,33 @@ class CamKneeTable {
   CamKneeTable(const CamKneeParams& params, const CamDesign& design);
 
   /// Rebuilds the table for `design`: kNumSegments + 1 exact evaluations (once per episode).
+  /// Throws std::invalid_argument (and leaves the table as it was) for an impossible geometry.
   void SetDesign(const CamKneeParams& params, const CamDesign& design);
 
   /// tau_s(q) (N m) at flexion q (rad). O(1), no allocation; inline for the simulation step.
-  double Torque(double q) const {
-    int i;
-    double t, q_in;
-    Locate(q, &i, &t, &q_in);
-    const std::array<double, 6>& c = coeffs_[i];
-    // Estrin's scheme for dl(t) and d(dl)/dt: shorter dependency chains than Horner's.
-    const double t2 = t * t;
-    const double y = (c[0] + c[1] * t) + t2 * ((c[2] + c[3] * t) + t2 * (c[4] + c[5] * t));
-    const double dy =
-        (c[1] + 2.0 * c[2] * t) + t2 * ((3.0 * c[3] + 4.0 * c[4] * t) + t2 * (5.0 * c[5]));
-    const double dl_dq = dy * inv_h_;
-    const double dl = y + dl_dq * (q - q_in);
-    return -spring_stiffness_ * std::max(dl, 0.0) * dl_dq;  // std::max keeps a NaN
-  }
+  double Torque(double q) const { return spring_.Torque(q); }
   /// Full spring state at flexion q (rad) from the table.
   CamKneeState Evaluate(double q) const;
 
   const CamDesign& design() const { return design_; }
+  /// The table in the form the engine steps with (engine::Data::knee_spring).
+  const engine::JointSpringTable& spring() const { return spring_; }
 
  private:
-  // Segment i and local coordinate t in [0, 1] of q clamped to [q_min, q_max] (q_in); a NaN q maps
-  // to q_min (and then gives a NaN torque).
-  void Locate(double q, int* i, double* t, double* q_in) const {
-    *q_in = !(q > q_min_) ? q_min_ : (q < q_max_ ? q : q_max_);
-    const double s = (*q_in - q_min_) * inv_h_;
-    *i = static_cast<int>(s) < kNumSegments ? static_cast<int>(s) : kNumSegments - 1;
-    *t = s - *i;
-  }
-  // Returns dl, d(dl)/dq, d^2(dl)/dq^2 of the interpolant at q.
-  void Interpolate(double q, double* dl, double* dl_dq, double* d2l_dq2) const;
-
   CamDesign design_;
-  double spring_stiffness_ = 0.0;  // k_s (N/m)
-  double q_min_ = 0.0;             // first node (rad)
-  double q_max_ = 0.0;             // last node (rad)
-  double inv_h_ = 0.0;             // 1 / node spacing (1/rad)
-  // Per segment, dl(t) = sum_j coeffs_[i][j] t^j with t in [0, 1] across the segment (m).
-  std::array<std::array<double, 6>, kNumSegments> coeffs_{};
+  engine::JointSpringTable spring_;
 };
+
+/// Gives each leg l of `data` the spring of designs[l] (rigid baseline: no spring), through
+/// Model::knee_flexion_sign. Legs whose designs differ only in q_bar share one geometry
+/// evaluation (q_bar only shifts L0), so a per-leg q_bar costs no more than one design:
+/// kNumSegments + 1 exact evaluations (~0.2 ms) once per episode. Throws std::invalid_argument,
+/// leaving data unchanged, for an impossible geometry (it does not check the design space: see
+/// CheckCamDesign()).
+void SetCamDesign(const CamKneeParams& params, const std::array<CamDesign, 4>& designs,
+                  engine::Data* data);
+/// The same design on all four knees.
+void SetCamDesign(const CamKneeParams& params, const CamDesign& design, engine::Data* data);
 
 /// Box bounds of the design space, d = [qbar, a, b, phi0] (rad, m, m, rad). The cam is symmetric
 /// under a half turn, so phi0 in [-pi/2, pi/2] covers every orientation.
@@ -183,8 +175,8 @@ const std::array<std::string_view, kNumCamConstraints>& CamConstraintNames();
 ///   [2] cam_aspect_ratio (min(a, b) - min_aspect_ratio max(a, b)) / max_cam_along_shank
 ///       (0 for the rigid baseline; a flat cam bends the wire sharply and its torque jumps)
 ///   [3] free_wire        1 - (max(a, b) + min_free_wire) / |A|
-///   [4] spring_travel    1 - max_q dl / max_spring_travel over [q_min, q_max]
-///   [5] spring_force     1 - k_s max_q dl / max_spring_force over [q_min, q_max]
+///   [4] spring_travel    1 - max_q dl / max_spring_travel over [q_min, q_rated_max]
+///   [5] spring_force     1 - k_s max_q dl / max_spring_force over [q_min, q_rated_max]
 /// Spring terms are evaluated only when [3] holds (otherwise they are set to -1).
 CamConstraints EvaluateCamConstraints(const CamKneeParams& params, const CamDesign& design);
 
@@ -203,5 +195,14 @@ void CheckCamDesign(const CamKneeParams& params, const CamDesign& design,
 /// knee_torque > 0 and k_s > 0.
 double FirstPrinciplesCamRadius(double knee_torque, double q, double q_bar, double k_s);
 
-}  // namespace springbok::robots
+/// The paper's first-principles design (Sec. IV-B) for `model`: the circular cam with q_bar = 0
+/// whose spring alone holds the static standing robot in pose q_joints: r from
+/// FirstPrinciplesCamRadius() with the knee torque of StaticStandingTorque() (robots/standing.h)
+/// in flexion coordinates, averaged over the legs, at the mean knee flexion of the pose. (The
+/// paper's ANYmal stood at 1.3 rad of flexion, giving r = 9.02 cm; ANYmal C's standing pose flexes
+/// the knees by 0.8 rad.) Throws std::invalid_argument if the pose does not load the knees in
+/// flexion.
+CamDesign FirstPrinciplesCamDesign(const engine::Model& model, const CamKneeParams& params,
+                                   const engine::VecJ& q_joints);
 
+}  // namespace springbok::robots

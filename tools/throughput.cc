@@ -13,6 +13,7 @@
 #include "engine/data.h"
 #include "engine/kinematics.h"
 #include "engine/step.h"
+#include "robots/standing.h"
 
 namespace springbok::tools {
 namespace {
@@ -27,31 +28,9 @@ struct Robot {
   int resets = 0;
 };
 
-// Base height above the ground at which the standing robot's feet just touch it.
-double StandingHeight(const engine::Model& model) {
-  engine::Data d(model);
-  engine::ForwardKinematics(model, &d);
-  double lowest = 0.0;
-  for (const engine::Vec3& p : d.p_WF) lowest = std::min(lowest, p.z());
-  return model.foot_radius - lowest;
-}
-
-void ResetStanding(const engine::Model& model, const terrains::Heightfield& terrain,
-                   double stand_height, Robot* robot) {
-  // Keep the collision scratch: only the state is reset.
-  robot->data.q = engine::NeutralConfiguration();
-  robot->data.q.tail<engine::kNumJoints>() = model.q_stand;
-  double ground = terrain.Height(robot->x, robot->y);
-  for (const double dx : {-0.35, 0.35}) {
-    for (const double dy : {-0.25, 0.25}) {
-      ground = std::max(ground, terrain.Height(robot->x + dx, robot->y + dy));
-    }
-  }
-  robot->data.q[0] = robot->x;
-  robot->data.q[1] = robot->y;
-  robot->data.q[2] = ground + stand_height + 0.01;
-  robot->data.v.setZero();
-  robot->data.solver.num_previous = 0;
+// Puts the robot back in its standing pose, 1 cm above the ground; the collision scratch is kept.
+void ResetStanding(const engine::Model& model, const terrains::Heightfield& terrain, Robot* robot) {
+  robots::PlaceStanding(model, terrain, robot->x, robot->y, &robot->data, 0.01);
   robot->steps_since_reset = 0;
 }
 
@@ -82,7 +61,6 @@ std::vector<ThroughputResult> MeasureThroughput(const engine::Model& model,
       std::max(1, static_cast<int>(std::lround(config.episode_length / model.options.dt)));
   // Each robot advances this many steps per parallel task, so scheduling costs stay negligible.
   constexpr int kStepsPerTask = 100;
-  const double stand_height = StandingHeight(model);
 
   std::vector<ThroughputResult> results;
   for (int threads : config.threads) {
@@ -94,7 +72,7 @@ std::vector<ThroughputResult> MeasureThroughput(const engine::Model& model,
       const Eigen::Vector2d centre = 0.5 * (terrain.origin() + terrain.far_corner());
       r.x = centre.x() + std::uniform_real_distribution<double>(-2.0, 2.0)(r.rng);
       r.y = centre.y() + std::uniform_real_distribution<double>(-2.0, 2.0)(r.rng);
-      ResetStanding(model, terrain, stand_height, &r);
+      ResetStanding(model, terrain, &r);
       SampleTargets(model, &r);
     }
     oneapi::tbb::task_arena arena(threads);
@@ -107,7 +85,7 @@ std::vector<ThroughputResult> MeasureThroughput(const engine::Model& model,
           Robot& r = robots[i];
           for (int s = 0; s < kStepsPerTask; ++s) {
             if (r.steps_since_reset >= episode_steps || Fallen(terrain, r.data)) {
-              ResetStanding(model, terrain, stand_height, &r);
+              ResetStanding(model, terrain, &r);
               ++r.resets;
             }
             if (r.steps_since_target >= target_steps) SampleTargets(model, &r);

@@ -14,6 +14,7 @@
 #include "engine/kinematics.h"
 #include "engine/step.h"
 #include "robots/anymal_c.h"
+#include "robots/standing.h"
 #include "terrains/generators.h"
 #include "tests/support/alloc_counter.h"
 #include "tests/support/mechanics.h"
@@ -32,21 +33,11 @@ Eigen::Vector2d Centre(const terrains::Heightfield& terrain) {
   return 0.5 * (terrain.origin() + terrain.far_corner());
 }
 
-// A robot standing at (dx, dy) from the terrain's centre, level, at the height where its highest
-// foot just touches the ground under it (the others may hang above uneven ground).
+// A robot standing at (dx, dy) from the terrain's centre (robots::PlaceStanding()).
 Data StandingRobot(const Model& model, const terrains::Heightfield& terrain, double dx = 0.0,
                    double dy = 0.0) {
   Data d(model);
-  d.q[0] = Centre(terrain).x() + dx;
-  d.q[1] = Centre(terrain).y() + dy;
-  d.q[2] = 0.0;
-  ForwardKinematics(model, &d);
-  double z = -1e9;
-  for (const Vec3& p : d.p_WF) {
-    z = std::max(z, terrain.Height(p.x(), p.y()) + model.foot_radius - p.z());
-  }
-  d.q[2] = z;
-  d.q_target = model.q_stand;
+  robots::PlaceStanding(model, terrain, Centre(terrain).x() + dx, Centre(terrain).y() + dy, &d);
   return d;
 }
 

@@ -7,4 +7,5 @@ target_link_libraries(springbok_dart_reference PRIVATE dart dart-utils-urdf)
 target_compile_options(springbok_dart_reference PRIVATE -march=x86-64 -mtune=generic)
 
 springbok_add_test(cam_knee_test cam_knee_test.cc springbok_robots)
+springbok_add_test(standing_test standing_test.cc springbok_robots springbok_alloc_counter)
 springbok_add_test(anymal_c_test anymal_c_test.cc springbok_robots springbok_dart_reference)

@@ -264,6 +264,8 @@ TEST(CamKneeTest, ConstraintsRejectInfeasibleDesigns) {
   EXPECT_TRUE(IsFeasibleCamDesign(params, PaperCamDesign()));
   EXPECT_NO_THROW(CheckCamDesign(params, PaperCamDesign()));
   EXPECT_GT(EvaluateCamConstraints(params, PaperCamDesign()).minCoeff(), 0.0);
+  // The paper's first-principles circle (Sec. IV-B).
+  EXPECT_TRUE(IsFeasibleCamDesign(params, {.q_bar = 0.0, .a = 0.0902, .b = 0.0902, .phi0 = 0.0}));
 
   struct Case {
     CamDesign design;
@@ -271,10 +273,10 @@ TEST(CamKneeTest, ConstraintsRejectInfeasibleDesigns) {
   };
   const std::vector<Case> cases = {
       {{.q_bar = 0.3, .a = 0.2, .b = 0.2, .phi0 = 0.0}, "a = 0.2"},              // outside the box
-      {{.q_bar = 0.3, .a = 0.095, .b = 0.05, .phi0 = 0.0}, "cam_along_shank"},   // too long
-      {{.q_bar = 0.3, .a = 0.05, .b = 0.08, .phi0 = 0.0}, "cam_across_shank"},   // too wide
+      {{.q_bar = 0.3, .a = 0.098, .b = 0.05, .phi0 = 0.0}, "cam_along_shank"},   // too long
+      {{.q_bar = 0.3, .a = 0.05, .b = 0.098, .phi0 = 0.0}, "cam_across_shank"},  // too wide
       {{.q_bar = 0.3, .a = 0.09, .b = 0.005, .phi0 = 0.0}, "cam_aspect_ratio"},  // a blade
-      {{.q_bar = 0.0, .a = 0.085, .b = 0.07, .phi0 = 0.0}, "spring_travel"},     // 0.21 m at q_max
+      {{.q_bar = 0.0, .a = 0.094, .b = 0.094, .phi0 = 0.0}, "spring_travel"},    // 0.207 m at 2.2
   };
   for (const Case& c : cases) {
     EXPECT_FALSE(IsFeasibleCamDesign(params, c.design)) << c.violated;
@@ -286,7 +288,8 @@ TEST(CamKneeTest, ConstraintsRejectInfeasibleDesigns) {
     }
   }
   // The spring terms flip sign exactly where the peak elongation / force reaches the rating.
-  const double dl_max = EvaluateCamKnee(params, PaperCamDesign(), params.q_max).elongation;
+  const double dl_max =
+      EvaluateCamKnee(params, PaperCamDesign(), params.q_rated_max).elongation;
   for (const double factor : {0.99, 1.01}) {
     CamKneeParams rated = params;
     rated.max_spring_force = factor * params.spring_stiffness * dl_max;
