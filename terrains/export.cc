@@ -3,37 +3,13 @@
 #include <charconv>
 #include <cmath>
 #include <cstdint>
-#include <filesystem>
 #include <fstream>
 #include <stdexcept>
-#include <system_error>
+
+#include "terrains/atomic_file.h"
 
 namespace springbok::terrains {
 namespace {
-
-// Opens `path`.tmp for binary writing; throws naming the path on failure.
-std::ofstream OpenTemp(const std::string& path) {
-  std::ofstream out(path + ".tmp", std::ios::binary | std::ios::trunc);
-  if (!out) throw std::runtime_error("cannot open '" + path + ".tmp' for writing");
-  return out;
-}
-
-// Flushes, checks and renames `path`.tmp over `path`; removes the temporary on failure.
-void Commit(std::ofstream* out, const std::string& path) {
-  out->flush();
-  const bool ok = static_cast<bool>(*out);
-  out->close();
-  std::error_code ec;
-  if (!ok) {
-    std::filesystem::remove(path + ".tmp", ec);
-    throw std::runtime_error("write to '" + path + ".tmp' failed");
-  }
-  std::filesystem::rename(path + ".tmp", path, ec);
-  if (ec) {
-    std::filesystem::remove(path + ".tmp", ec);
-    throw std::runtime_error("cannot rename '" + path + ".tmp' to '" + path + "': " + ec.message());
-  }
-}
 
 // Appends the shortest decimal that reads back as exactly `value`.
 void AppendNumber(double value, std::string* s) {
@@ -133,16 +109,16 @@ PgmInfo WritePgm(const Heightfield& hf, const std::string& path) {
       pixels.push_back(static_cast<char>(grey & 0xff));
     }
   }
-  std::ofstream out = OpenTemp(path);
+  std::ofstream out = OpenAtomic(path);
   out << header;
   out.write(pixels.data(), static_cast<std::streamsize>(pixels.size()));
-  Commit(&out, path);
+  CommitAtomic(&out, path);
   return info;
 }
 
 ObjInfo WriteObj(const Heightfield& hf, const std::string& path) {
   const TriangleMesh mesh = BuildMesh(hf);
-  std::ofstream out = OpenTemp(path);
+  std::ofstream out = OpenAtomic(path);
   std::string line;
   line = "# springbok terrain mesh: world frame, metres, z up\no terrain\n";
   out << line;
@@ -159,7 +135,7 @@ ObjInfo WriteObj(const Heightfield& hf, const std::string& path) {
   for (const std::array<int, 3>& t : mesh.triangles) {
     out << "f " << t[0] + 1 << ' ' << t[1] + 1 << ' ' << t[2] + 1 << '\n';
   }
-  Commit(&out, path);
+  CommitAtomic(&out, path);
   return {mesh.vertices.size(), mesh.triangles.size()};
 }
 

@@ -11,6 +11,8 @@ packages=(
   liblbfgspp-dev libboost-dev
   # Independent references used only by the tests and the side-by-side benchmarks.
   libdart-utils-urdf-dev libmujoco-dev
+  # Debian's MuJoCo CMake target names the qhull headers among its include directories.
+  libqhull-dev
 )
 
 missing=()

@@ -7,5 +7,8 @@ target_link_libraries(springbok_dart_reference PRIVATE dart dart-utils-urdf)
 target_compile_options(springbok_dart_reference PRIVATE -march=x86-64 -mtune=generic)
 
 springbok_add_test(cam_knee_test cam_knee_test.cc springbok_robots)
+# MuJoCo reads our MJCF export (a C API: plain arrays, so no architecture concerns).
+find_package(mujoco REQUIRED)
+springbok_add_test(mjcf_export_test mjcf_export_test.cc springbok_robots mujoco::mujoco)
 springbok_add_test(standing_test standing_test.cc springbok_robots springbok_alloc_counter)
 springbok_add_test(anymal_c_test anymal_c_test.cc springbok_robots springbok_dart_reference)
