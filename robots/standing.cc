@@ -26,6 +26,16 @@ void PlaceStanding(const engine::Model& model, const terrains::Heightfield& terr
   engine::ForwardKinematics(model, data);
 }
 
+double StandingBaseHeight(const engine::Model& model) {
+  engine::Data d(model);
+  d.q = engine::NeutralConfiguration();
+  d.q.tail<engine::kNumJoints>() = model.q_stand;
+  engine::ForwardKinematics(model, &d);
+  double lowest = std::numeric_limits<double>::infinity();
+  for (const engine::Vec3& p : d.p_WF) lowest = std::min(lowest, p.z());
+  return model.foot_radius - lowest;
+}
+
 engine::VecJ StaticStandingTorque(const engine::Model& model, const engine::VecJ& q_joints) {
   engine::Data d(model);
   d.q = engine::NeutralConfiguration();

@@ -17,6 +17,10 @@ namespace springbok::robots {
 void PlaceStanding(const engine::Model& model, const terrains::Heightfield& terrain, double x,
                    double y, engine::Data* data, double clearance = 0.0);
 
+/// Height (m) of the base origin above flat ground when the robot stands level in pose
+/// model.q_stand with its lowest foot touching.
+double StandingBaseHeight(const engine::Model& model);
+
 /// Joint torques (N m) that hold the robot statically in pose q_joints, level, with the weight
 /// shared equally by the four feet and no horizontal foot forces: tau = g_J(q) - sum_l
 /// J_l^T f_l, f_l = (0, 0, m g / 4) in W, with g_J the joints' gravity torques. Exact for a pose

@@ -1,6 +1,10 @@
 find_package(CLI11 REQUIRED)
 
-add_library(springbok_tools STATIC throughput.cc)
+add_library(springbok_tools STATIC
+  robot_command.cc
+  terrain_spec.cc
+  throughput.cc
+)
 target_link_libraries(springbok_tools PUBLIC springbok_design springbok_robots springbok_terrains TBB::tbb)
 
 add_executable(springbok springbok.cc)

@@ -1,53 +1,34 @@
 // springbok: the command-line front door. Subcommands grow with the project; today:
-//   springbok bench   physics throughput of the built-in ANYmal C (the default main job)
-//   springbok info    what the built-in robot model contains
+//   springbok bench   physics throughput (the default main job)
+//   springbok robot   what a robot model contains (built-in ANYmal C or a URDF)
+//   springbok mjcf    write a robot (and terrain) as MJCF for MuJoCo
 //   springbok terrain write a generated terrain as a greyscale image (PGM) and a mesh (OBJ)
+// Commands that simulate take --robot <file.urdf> (default: the built-in ANYmal C).
 #include <oneapi/tbb/info.h>
 
 #include <CLI/CLI.hpp>
+#include <cstdint>
 #include <cstdio>
 #include <exception>
 #include <string>
+#include <vector>
 
-#include "robots/anymal_c.h"
 #include "terrains/export.h"
 #include "terrains/generators.h"
+#include "tools/robot_command.h"
+#include "tools/terrain_spec.h"
 #include "tools/throughput.h"
 
 namespace springbok::tools {
 namespace {
 
-// A terrain given as "type" or "type:difficulty" on the command line.
-struct TerrainSpec {
-  terrains::TerrainType type;
-  double difficulty;
-};
-
-TerrainSpec ParseTerrainSpec(const std::string& text) {
-  const std::size_t colon = text.find(':');
-  TerrainSpec spec{terrains::ParseTerrainType(text.substr(0, colon)), 1.0};
-  if (colon != std::string::npos) {
-    const std::string value = text.substr(colon + 1);
-    std::size_t used = 0;
-    try {
-      spec.difficulty = std::stod(value, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used != value.size() || !(spec.difficulty >= 0.0 && spec.difficulty <= 1.0)) {
-      throw std::invalid_argument("--terrain " + text + ": difficulty '" + value +
-                                  "' is not a number in [0, 1]");
-    }
-  }
-  return spec;
-}
-
-int RunBench(const ThroughputConfig& config, const std::vector<std::string>& terrain_specs,
-             const std::vector<double>& dts) {
+int RunBench(const ThroughputConfig& config, const std::string& robot,
+             const std::vector<std::string>& terrain_specs, const std::vector<double>& dts) {
+  const engine::Model base_model = LoadRobot(robot);
   std::printf(
-      "springbok bench: %d robots standing, random PD targets every %.0f ms, reset on a "
+      "springbok bench: %d x %s standing, random PD targets every %.0f ms, reset on a "
       "fall, %.1f s per case, seed %llu\n",
-      config.robots, 1e3 * config.target_period, config.seconds,
+      config.robots, base_model.name.c_str(), 1e3 * config.target_period, config.seconds,
       static_cast<unsigned long long>(config.seed));
   std::printf("%-18s %8s %8s %14s %14s %18s %8s\n", "terrain", "dt", "threads", "steps", "steps/s",
               "steps/s/thread", "resets");
@@ -58,7 +39,7 @@ int RunBench(const ThroughputConfig& config, const std::vector<std::string>& ter
     params.seed = config.seed;
     const terrains::Heightfield terrain = terrains::Generate(spec.type, params);
     for (double dt : dts) {
-      engine::Model model = robots::AnymalC();
+      engine::Model model = base_model;
       model.options.dt = dt;
       engine::Validate(model);
       for (const ThroughputResult& r : MeasureThroughput(model, terrain, config)) {
@@ -68,21 +49,6 @@ int RunBench(const ThroughputConfig& config, const std::vector<std::string>& ter
         std::fflush(stdout);
       }
     }
-  }
-  return 0;
-}
-
-int RunInfo() {
-  const engine::Model model = robots::AnymalC();
-  std::printf("%s: %d bodies, %d joints, total mass %.4f kg, foot radius %.3f m\n",
-              model.name.c_str(), engine::kNumBodies, engine::kNumJoints, model.TotalMass(),
-              model.foot_radius);
-  std::printf("%-8s %9s %9s %9s %9s %9s\n", "joint", "lower", "upper", "torque", "velocity",
-              "stand");
-  for (int j = 0; j < engine::kNumJoints; ++j) {
-    std::printf("%-8s %9.3f %9.3f %9.1f %9.2f %9.2f\n", model.joint_names[j].c_str(),
-                model.q_lower[j], model.q_upper[j], model.torque_limit[j], model.velocity_limit[j],
-                model.q_stand[j]);
   }
   return 0;
 }
@@ -124,7 +90,10 @@ int main(int argc, char** argv) {
   std::vector<std::string> terrain_specs = {"flat", "rough:1.0", "stairs_up:0.5"};
   bench.threads = {1, static_cast<int>(oneapi::tbb::info::default_concurrency())};
   if (bench.threads[1] == 1) bench.threads.pop_back();
-  CLI::App* bench_cmd = app.add_subcommand("bench", "physics throughput of the built-in robot");
+  std::string robot;  // URDF path; empty: the built-in ANYmal C
+  const char* robot_help = "robot URDF file (default: the built-in ANYmal C)";
+  CLI::App* bench_cmd = app.add_subcommand("bench", "physics throughput");
+  bench_cmd->add_option("--robot", robot, robot_help)->check(CLI::ExistingFile);
   bench_cmd->add_option("--robots", bench.robots, "robots stepped side by side")
       ->check(CLI::Range(1, 1 << 20))
       ->capture_default_str();
@@ -143,7 +112,18 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   bench_cmd->add_option("--seed", bench.seed, "random seed")->capture_default_str();
 
-  CLI::App* info_cmd = app.add_subcommand("info", "describe the built-in robot model");
+  CLI::App* robot_cmd = app.add_subcommand("robot", "describe a robot model as imported");
+  robot_cmd->alias("info");
+  robot_cmd->add_option("urdf", robot, "URDF file (default: the built-in ANYmal C)")
+      ->check(CLI::ExistingFile);
+
+  std::string mjcf_terrain, mjcf_out = "robot.xml";
+  std::uint64_t mjcf_seed = 1;
+  CLI::App* mjcf_cmd = app.add_subcommand("mjcf", "write the robot (and a terrain) as MJCF");
+  mjcf_cmd->add_option("--robot", robot, robot_help)->check(CLI::ExistingFile);
+  mjcf_cmd->add_option("--terrain", mjcf_terrain, "terrain as type[:difficulty] (default: none)");
+  mjcf_cmd->add_option("--seed", mjcf_seed, "terrain seed")->capture_default_str();
+  mjcf_cmd->add_option("--out", mjcf_out, "MJCF file to write")->capture_default_str();
 
   springbok::tools::TerrainOptions terrain;
   CLI::App* terrain_cmd =
@@ -166,10 +146,14 @@ int main(int argc, char** argv) {
   terrain_cmd->add_option("--out", terrain.out, "output path without extension")
       ->capture_default_str();
 
+
   CLI11_PARSE(app, argc, argv);
   try {
-    if (*bench_cmd) return springbok::tools::RunBench(bench, terrain_specs, dts);
-    if (*info_cmd) return springbok::tools::RunInfo();
+    if (*bench_cmd) return springbok::tools::RunBench(bench, robot, terrain_specs, dts);
+    if (*robot_cmd) return springbok::tools::RunRobot(robot);
+    if (*mjcf_cmd) {
+      return springbok::tools::RunMjcf(robot, mjcf_terrain, mjcf_seed, mjcf_out);
+    }
     if (*terrain_cmd) {
       terrain.params.size_y = terrain.params.size_x;
       return springbok::tools::RunTerrain(terrain);

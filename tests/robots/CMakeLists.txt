@@ -12,3 +12,6 @@ find_package(mujoco REQUIRED)
 springbok_add_test(mjcf_export_test mjcf_export_test.cc springbok_robots mujoco::mujoco)
 springbok_add_test(standing_test standing_test.cc springbok_robots springbok_alloc_counter)
 springbok_add_test(anymal_c_test anymal_c_test.cc springbok_robots springbok_dart_reference)
+# The URDF importer; links urdfdom itself for the TinyXML DOM the rotated-variant test edits.
+find_package(urdfdom REQUIRED)
+springbok_add_test(urdf_import_test urdf_import_test.cc springbok_robots urdfdom::urdfdom_model)

@@ -52,6 +52,12 @@ TEST(StandingTest, PlaceStandingTouchesTheGround) {
     }
     EXPECT_NEAR(min_gap, 0.0, 1e-12);  // the foot on the highest ground touches
   }
+  const terrains::Heightfield flat = Ground(terrains::TerrainType::kFlat);
+  Data d(model);
+  PlaceStanding(model, flat, 4.0, 4.0, &d);
+  EXPECT_NEAR(d.q[2] - flat.Height(4.0, 4.0), StandingBaseHeight(model), 1e-12);
+  EXPECT_GT(StandingBaseHeight(model), 0.4);  // ANYmal C stands about half a metre tall
+  EXPECT_LT(StandingBaseHeight(model), 0.7);
 }
 
 // A robot settled on flat ground under PD holds itself with the static torques of its pose. The
