@@ -84,7 +84,7 @@ void SpringbokSteps(benchmark::State& state, bool rough) {
     robots.emplace_back(1000 + i);
     NewTargets(model, &robots.back());
   }
-  std::int64_t resets = 0;
+  std::int64_t resets = 0, sweeps = 0, contacts = 0;
   int i = 0;
   for (auto _ : state) {
     engine::Data& d = data[i];
@@ -92,6 +92,8 @@ void SpringbokSteps(benchmark::State& state, bool rough) {
     if (--r.steps_to_target <= 0) NewTargets(model, &r);
     d.q_target = r.target;
     engine::Step(model, terrain, &d);
+    sweeps += d.solver.iterations;
+    contacts += d.contacts.count;
     if (Fallen(terrain, d.q.data())) {
       robots::PlaceStanding(model, terrain, d.q[0], d.q[1], &d, 0.01);
       ++resets;
@@ -100,6 +102,8 @@ void SpringbokSteps(benchmark::State& state, bool rough) {
   }
   state.SetItemsProcessed(state.iterations());
   state.counters["resets"] = static_cast<double>(resets);
+  state.counters["sweeps"] = static_cast<double>(sweeps) / state.iterations();  // contact solver
+  state.counters["contacts"] = static_cast<double>(contacts) / state.iterations();
 }
 
 struct MjDeleter {

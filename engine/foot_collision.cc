@@ -25,9 +25,12 @@ constexpr double kLocalStep = 1e-7;
 // A patch is treated as convex for a query point when |z_XY| * max|z - q_z| stays below this
 // (f is then strictly convex over the searched box, see NewtonNearest).
 constexpr double kConvexityLimit = 0.9;
-// Non-convex patches: samples along X, then golden-section iterations in the best bracket.
+// Non-convex patches: samples along X, then golden-section iterations in the best bracket until
+// it is narrower than kGoldenTolerance [m] (the distance, stationary there, is then exact to
+// ~1e-18 m; at most kGoldenIterations, 0.618^60 of a bracket).
 constexpr int kRuledSamples = 16;
 constexpr int kGoldenIterations = 60;
+constexpr double kGoldenTolerance = 1e-9;
 // Cells per window row whose surfaces are kept for the next row's walls.
 constexpr int kRowCache = 8;
 // Below this distance [m] the direction to the nearest point is noise: use the surface normal.
@@ -194,7 +197,7 @@ void RuledNearest(const Bilinear& s, const Box& box, const Vec3& q, double* X_ou
   double hi = sample(std::min(best_k + 1, kRuledSamples));
   double x1 = hi - kInvPhi * (hi - lo), x2 = lo + kInvPhi * (hi - lo);
   double f1 = RuledDist2(s, box, q, x1, &Y), f2 = RuledDist2(s, box, q, x2, &Y);
-  for (int it = 0; it < kGoldenIterations; ++it) {
+  for (int it = 0; it < kGoldenIterations && hi - lo > kGoldenTolerance; ++it) {
     if (f1 < f2) {
       hi = x2;
       x2 = x1;
@@ -320,9 +323,11 @@ TerrainProximity NearestTerrainPoint(const Heightfield& terrain, const Vec3& p_W
   // it bounds the search. Inside the terrain iff below Height().
   const double vertical = p_W.z() - terrain.Height(p_W.x(), p_W.y());
   const bool inside = vertical < 0.0;
-  Nearest best{vertical * vertical, Vec3(0.0, 0.0, vertical)};
   const double cap = inside ? std::max(max_distance, kDeepSearchCells * h) : max_distance;
   const double radius = std::min(std::abs(vertical), cap);
+  // Only points closer than the vertical one and within the cap can matter: cells that cannot
+  // beat both are skipped (the vertical point is kept when none does).
+  Nearest best{radius * radius, Vec3(0.0, 0.0, vertical)};
 
   // p relative to vertex (0, 0) [m]. Past the border the terrain does not vary across it, so a
   // point farther out than the search window is moved in to just beyond the border: distances
@@ -367,7 +372,7 @@ TerrainProximity NearestTerrainPoint(const Heightfield& terrain, const Vec3& p_W
     }
   }
 
-  const double dist = std::sqrt(best.dist2);
+  const double dist = best.delta.norm();
   out.distance = inside ? -dist : dist;
   out.p_W = p_W - best.delta;
   if (dist > kTinyDistance) {
