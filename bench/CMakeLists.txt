@@ -7,3 +7,5 @@ target_link_libraries(engine_bench PRIVATE springbok_robots springbok_test_suppo
 find_package(mujoco REQUIRED)
 add_executable(mujoco_compare mujoco_compare.cc)
 target_link_libraries(mujoco_compare PRIVATE springbok_robots mujoco::mujoco benchmark::benchmark)
+add_executable(design_bench design_bench.cc)
+target_link_libraries(design_bench PRIVATE springbok_bo springbok_alloc_counter benchmark::benchmark)

@@ -1,6 +1,7 @@
 find_package(CLI11 REQUIRED)
 
 add_library(springbok_tools STATIC
+  optimize_command.cc
   robot_command.cc
   terrain_spec.cc
   throughput.cc

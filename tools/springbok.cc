@@ -15,6 +15,7 @@
 
 #include "terrains/export.h"
 #include "terrains/generators.h"
+#include "tools/optimize_command.h"
 #include "tools/robot_command.h"
 #include "tools/terrain_spec.h"
 #include "tools/throughput.h"
@@ -146,11 +147,13 @@ int main(int argc, char** argv) {
   terrain_cmd->add_option("--out", terrain.out, "output path without extension")
       ->capture_default_str();
 
+  CLI::App* optimize_cmd = springbok::tools::AddOptimizeCommand(app);
 
   CLI11_PARSE(app, argc, argv);
   try {
     if (*bench_cmd) return springbok::tools::RunBench(bench, robot, terrain_specs, dts);
     if (*robot_cmd) return springbok::tools::RunRobot(robot);
+    if (*optimize_cmd) return springbok::tools::RunOptimize(*optimize_cmd);
     if (*mjcf_cmd) {
       return springbok::tools::RunMjcf(robot, mjcf_terrain, mjcf_seed, mjcf_out);
     }
