@@ -29,19 +29,4 @@ void JointSpringTable::Set(double stiffness, double q_min, double q_max,
   inv_h_ = 1.0 / h;
 }
 
-void JointSpringTable::Interpolate(double q, double* dl, double* dl_dq, double* d2l_dq2) const {
-  int i;
-  double t, q_in;
-  Locate(q, &i, &t, &q_in);
-  const std::array<double, 6>& c = coeffs_[i];
-  const double t2 = t * t;
-  const double y = (c[0] + c[1] * t) + t2 * ((c[2] + c[3] * t) + t2 * (c[4] + c[5] * t));
-  const double dy =
-      (c[1] + 2.0 * c[2] * t) + t2 * ((3.0 * c[3] + 4.0 * c[4] * t) + t2 * (5.0 * c[5]));
-  const double d2y = (2.0 * c[2] + 6.0 * c[3] * t) + t2 * (12.0 * c[4] + 20.0 * c[5] * t);
-  *dl_dq = dy * inv_h_;
-  *dl = y + *dl_dq * (q - q_in);
-  *d2l_dq2 = q == q_in ? d2y * inv_h_ * inv_h_ : 0.0;
-}
-
 }  // namespace springbok::engine

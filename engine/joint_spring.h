@@ -38,17 +38,8 @@ class JointSpringTable {
 
   /// tau(q) (N m) at flexion q (rad).
   double Torque(double q) const {
-    int i;
-    double t, q_in;
-    Locate(q, &i, &t, &q_in);
-    const std::array<double, 6>& c = coeffs_[i];
-    // Estrin's scheme for dl(t) and d(dl)/dt: shorter dependency chains than Horner's.
-    const double t2 = t * t;
-    const double y = (c[0] + c[1] * t) + t2 * ((c[2] + c[3] * t) + t2 * (c[4] + c[5] * t));
-    const double dy =
-        (c[1] + 2.0 * c[2] * t) + t2 * ((3.0 * c[3] + 4.0 * c[4] * t) + t2 * (5.0 * c[5]));
-    const double dl_dq = dy * inv_h_;
-    const double dl = y + dl_dq * (q - q_in);
+    double dl, dl_dq;
+    Evaluate(q, &dl, &dl_dq, nullptr);
     return -stiffness_ * std::max(dl, 0.0) * dl_dq;  // std::max keeps a NaN
   }
 
@@ -56,25 +47,40 @@ class JointSpringTable {
   /// integration of the spring's stiffness.
   void TorqueAndRate(double q, double* tau, double* dtau_dq) const {
     double dl, dl_dq, d2l_dq2;
-    Interpolate(q, &dl, &dl_dq, &d2l_dq2);
+    Evaluate(q, &dl, &dl_dq, &d2l_dq2);
     const double stretch = std::max(dl, 0.0);
     *tau = -stiffness_ * stretch * dl_dq;
     *dtau_dq = dl > 0.0 ? -stiffness_ * (dl_dq * dl_dq + stretch * d2l_dq2) : 0.0;
   }
 
   /// dl, d(dl)/dq and d^2(dl)/dq^2 of the interpolant at q (the last is 0 outside the range).
-  void Interpolate(double q, double* dl, double* dl_dq, double* d2l_dq2) const;
+  void Interpolate(double q, double* dl, double* dl_dq, double* d2l_dq2) const {
+    Evaluate(q, dl, dl_dq, d2l_dq2);
+  }
 
   double stiffness() const { return stiffness_; }
 
  private:
-  // Segment i and local coordinate t in [0, 1] of q clamped to [q_min, q_max] (q_in); a NaN q maps
-  // to q_min (and then gives a NaN torque).
-  void Locate(double q, int* i, double* t, double* q_in) const {
-    *q_in = !(q > q_min_) ? q_min_ : (q < q_max_ ? q : q_max_);
-    const double s = (*q_in - q_min_) * inv_h_;
-    *i = static_cast<int>(s) < kNumSegments ? static_cast<int>(s) : kNumSegments - 1;
-    *t = s - *i;
+  // The interpolant at q: dl, d(dl)/dq and, if d2l_dq2 is not null, d^2(dl)/dq^2. Segment i and
+  // local coordinate t in [0, 1] of q clamped to [q_min, q_max] (q_in); beyond the range dl
+  // continues linearly (zero second derivative). A NaN q maps to q_min and gives a NaN dl.
+  void Evaluate(double q, double* dl, double* dl_dq, double* d2l_dq2) const {
+    const double q_in = !(q > q_min_) ? q_min_ : (q < q_max_ ? q : q_max_);
+    const double s = (q_in - q_min_) * inv_h_;
+    const int i = static_cast<int>(s) < kNumSegments ? static_cast<int>(s) : kNumSegments - 1;
+    const double t = s - i;
+    const std::array<double, 6>& c = coeffs_[i];
+    // Estrin's scheme: shorter dependency chains than Horner's.
+    const double t2 = t * t;
+    const double y = (c[0] + c[1] * t) + t2 * ((c[2] + c[3] * t) + t2 * (c[4] + c[5] * t));
+    const double dy =
+        (c[1] + 2.0 * c[2] * t) + t2 * ((3.0 * c[3] + 4.0 * c[4] * t) + t2 * (5.0 * c[5]));
+    *dl_dq = dy * inv_h_;
+    *dl = y + *dl_dq * (q - q_in);
+    if (d2l_dq2 != nullptr) {
+      const double d2y = (2.0 * c[2] + 6.0 * c[3] * t) + t2 * (12.0 * c[4] + 20.0 * c[5] * t);
+      *d2l_dq2 = q == q_in ? d2y * inv_h_ * inv_h_ : 0.0;
+    }
   }
 
   double stiffness_ = 0.0;  // k (N/m)
