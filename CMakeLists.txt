@@ -22,8 +22,10 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 add_compile_options(-Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor)
 # GCC 12 reports false -Wmaybe-uninitialized inside its own AVX-512 intrinsics headers when
 # Eigen's fixed-size kernels are inlined with -march=native.
+# Without -march=native, GCC notes that the engine's 4-lane leg vectors (engine/leg_lanes.h) are
+# returned in memory rather than AVX registers (-Wpsabi): an ABI remark, not a problem.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  add_compile_options(-Wno-maybe-uninitialized)
+  add_compile_options(-Wno-maybe-uninitialized -Wno-psabi)
 endif()
 if(SPRINGBOK_NATIVE)
   add_compile_options(-march=native)

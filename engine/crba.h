@@ -8,7 +8,7 @@ namespace springbok::engine {
 
 /// data->M = M(q) (kNv x kNv, symmetric, both triangles filled) from the poses of a prior
 /// ForwardKinematics. Its structure: a dense 6x6 base block, 6x3 base-leg blocks and four 3x3
-/// leg blocks; leg-leg blocks are exactly zero. Uses data->I_composite as workspace.
+/// leg blocks; leg-leg blocks are exactly zero.
 void MassMatrix(const Model& model, Data* data);
 
 }  // namespace springbok::engine

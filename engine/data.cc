@@ -4,6 +4,8 @@
 
 namespace springbok::engine {
 
+static_assert(alignof(Data) == 64, "see the comment on Data");
+
 CollisionScratch::CollisionScratch() = default;
 CollisionScratch::~CollisionScratch() = default;
 CollisionScratch::CollisionScratch(const CollisionScratch&) {}
@@ -47,12 +49,6 @@ Data::Data(const Model& model)
     J_foot_leg[l].setZero();
     factor.D_inv[l].setIdentity();
     factor.B_D_inv[l].setZero();
-  }
-  for (int b = 0; b < kNumBodies; ++b) {
-    I_articulated[b].setZero();
-    U[b].setZero();
-    D_inv[b] = 0.0;
-    u[b] = 0.0;
   }
 }
 

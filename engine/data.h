@@ -46,7 +46,12 @@ class CollisionScratch {
   std::unique_ptr<BodyCollisionWorkspace> workspace_;
 };
 
-struct Data {
+/// Aligned to a cache line: with -march=native, Eigen's vectorised kernels on fixed-size members
+/// take different (equally valid) rounding paths depending on an object's address modulo 64, so
+/// two Data at different offsets could drift apart in the last bits (~4e-18 after 160 rough-terrain
+/// steps, found by the environment's determinism test). Fixing the alignment makes results
+/// depend on the inputs only.
+struct alignas(64) Data {
   explicit Data(const Model& model);
 
   // ---- state -------------------------------------------------------------------------------
@@ -99,11 +104,7 @@ struct Data {
   // ---- workspaces of the recursive algorithms ----------------------------------------------
   std::array<Motion, kNumBodies> a_body;        // spatial accelerations (RNEA, ABA)
   std::array<Force, kNumBodies> f_body;         // spatial forces (RNEA), articulated bias (ABA)
-  std::array<Inertia, kNumBodies> I_composite;  // composite inertias (CRBA)
-  std::array<Mat6, kNumBodies> I_articulated;   // articulated inertias (ABA)
-  std::array<Vec6, kNumBodies> U;               // ABA: I^A S
-  std::array<double, kNumBodies> D_inv;         // ABA: 1 / (S^T I^A S + armature)
-  std::array<double, kNumBodies> u;             // ABA: tau - S^T p^A
+  // (CRBA and ABA keep their leg-lane workspaces on the stack, engine/leg_lanes.h.)
 };
 
 }  // namespace springbok::engine

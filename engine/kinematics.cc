@@ -1,6 +1,9 @@
 #include "engine/kinematics.h"
 
 #include <Eigen/Geometry>
+#include <cmath>
+
+#include "engine/leg_lanes.h"
 
 namespace springbok::engine {
 
@@ -9,21 +12,69 @@ Mat3 BaseRotation(const VecQ& q) {
 }
 
 void ForwardKinematics(const Model& model, Data* data) {
+  using lanes::Lanes;
+  using lanes::Mat3L;
+  using lanes::Vec3L;
   const VecQ& q = data->q;
   const VecV& v = data->v;
   data->X_PB[0] = {BaseRotation(q), q.head<3>()};
   data->X_WB[0] = data->X_PB[0];
   data->v_body[0] = {v.segment<3>(0), v.segment<3>(3)};
-  for (int j = 0; j < kNumJoints; ++j) {
-    const int b = j + 1;
-    const int parent = ParentBody(b);
-    const Vec3& axis = model.joint_axis[j];
-    data->X_PB[b] = {AxisAngle(axis, q[7 + j]), model.joint_offset[j]};
-    data->X_WB[b] = data->X_WB[parent] * data->X_PB[b];
-    // The axis is invariant under its own rotation, so S_b = (0, axis) in the body frame too.
-    Motion vb = data->X_PB[b].ActInv(data->v_body[parent]);
-    vb.ang += axis * v[6 + j];
-    data->v_body[b] = vb;
+
+  // The four legs in lockstep, one lane each (engine/leg_lanes.h), level k = 0 (HAA) to 2 (KFE):
+  // BM_ForwardKinematics 0.58 us per call with a loop over the joints, 0.26 us in lanes, of
+  // which the twelve sin/cos pairs are about half.
+  Mat3L R_Wp = lanes::Broadcast(data->X_WB[0].R);
+  Vec3L p_Wp = lanes::Broadcast(data->X_WB[0].p);
+  Vec3L v_lin = lanes::Broadcast(data->v_body[0].lin);
+  Vec3L v_ang = lanes::Broadcast(data->v_body[0].ang);
+  for (int k = 0; k < kJointsPerLeg; ++k) {
+    auto joint = [k](int l) { return kJointsPerLeg * l + k; };
+    const Vec3L a =
+        lanes::PerLeg3([&](int l) -> const Vec3& { return model.joint_axis[joint(l)]; });
+    const Vec3L p_PB =
+        lanes::PerLeg3([&](int l) -> const Vec3& { return model.joint_offset[joint(l)]; });
+    const Lanes angle = lanes::PerLeg([&](int l) { return q[7 + joint(l)]; });
+    Lanes s, c;
+    for (int l = 0; l < kNumLegs; ++l) {
+      s[l] = std::sin(angle[l]);
+      c[l] = std::cos(angle[l]);
+    }
+    // Rodrigues' formula, as AxisAngle(): R = c 1 + s [a]x + (1 - c) a a^T.
+    const Lanes one_c = 1.0 - c;
+    const Lanes av[3] = {a.x, a.y, a.z};
+    Mat3L R;
+    for (int r = 0; r < 3; ++r) {
+      for (int col = 0; col < 3; ++col) R.m[r][col] = one_c * av[r] * av[col];
+    }
+    R.m[0][1] -= s * a.z;
+    R.m[0][2] += s * a.y;
+    R.m[1][0] += s * a.z;
+    R.m[1][2] -= s * a.x;
+    R.m[2][0] -= s * a.y;
+    R.m[2][1] += s * a.x;
+    for (int r = 0; r < 3; ++r) R.m[r][r] += c;
+    // X_WB = X_Wp X_PB.
+    const Mat3L R_W = R_Wp * R;
+    const Vec3L p_W = p_Wp + R_Wp * p_PB;
+    // The axis is invariant under its own rotation, so S_b = (0, axis) in the body frame too:
+    // v_b = X_PB^-1 v_parent + (0, axis qd).
+    const Vec3L lin = lanes::TransposeTimes(R, v_lin - lanes::Cross(p_PB, v_ang));
+    const Vec3L ang =
+        lanes::TransposeTimes(R, v_ang) + a * lanes::PerLeg([&](int l) { return v[6 + joint(l)]; });
+    for (int l = 0; l < kNumLegs; ++l) {
+      const int b = 1 + joint(l);
+      lanes::StoreLane(R, l, &data->X_PB[b].R);
+      data->X_PB[b].p = model.joint_offset[joint(l)];
+      lanes::StoreLane(R_W, l, &data->X_WB[b].R);
+      lanes::StoreLane(p_W, l, &data->X_WB[b].p);
+      lanes::StoreLane(lin, l, &data->v_body[b].lin);
+      lanes::StoreLane(ang, l, &data->v_body[b].ang);
+    }
+    R_Wp = R_W;
+    p_Wp = p_W;
+    v_lin = lin;
+    v_ang = ang;
   }
   for (int l = 0; l < kNumLegs; ++l) {
     data->p_WF[l] = data->X_WB[1 + kJointsPerLeg * l + 2].ActPoint(model.foot_offset[l]);
