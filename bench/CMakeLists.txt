@@ -9,3 +9,6 @@ add_executable(mujoco_compare mujoco_compare.cc)
 target_link_libraries(mujoco_compare PRIVATE springbok_robots mujoco::mujoco benchmark::benchmark)
 add_executable(design_bench design_bench.cc)
 target_link_libraries(design_bench PRIVATE springbok_bo springbok_alloc_counter benchmark::benchmark)
+add_executable(learning_bench learning_bench.cc)
+target_link_libraries(learning_bench PRIVATE springbok_ppo springbok_alloc_counter
+                      benchmark::benchmark)

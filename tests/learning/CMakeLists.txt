@@ -1,1 +1,15 @@
 # Tests of learning/ (nn, ppo, later distill, env, export).
+springbok_add_test(layers_test layers_test.cc springbok_nn)
+springbok_add_test(mlp_test mlp_test.cc springbok_nn springbok_alloc_counter)
+springbok_add_test(gru_test gru_test.cc springbok_nn springbok_alloc_counter)
+springbok_add_test(adam_test adam_test.cc springbok_nn)
+springbok_add_test(gaussian_test gaussian_test.cc springbok_nn)
+springbok_add_test(normalizer_test normalizer_test.cc springbok_ppo)
+springbok_add_test(actor_critic_test actor_critic_test.cc springbok_ppo)
+springbok_add_test(rollout_storage_test rollout_storage_test.cc springbok_ppo)
+springbok_add_test(ppo_test ppo_test.cc springbok_ppo)
+springbok_add_test(checkpoint_test checkpoint_test.cc springbok_ppo)
+springbok_add_test(runner_test runner_test.cc springbok_ppo)
+# Known-answer and sanity learning tasks (the tasks live in the test headers).
+springbok_add_test(lqr_test lqr_test.cc springbok_ppo)
+springbok_add_test(pendulum_test pendulum_test.cc springbok_ppo)

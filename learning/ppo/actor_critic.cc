@@ -1,0 +1,126 @@
+#include "learning/ppo/actor_critic.h"
+
+#include <cmath>
+#include <random>
+#include <stdexcept>
+#include <string>
+
+namespace springbok::ppo {
+namespace {
+
+void CheckPositive(const char* key, int value) {
+  if (value < 1) {
+    throw std::invalid_argument(std::string("actor_critic.") + key + ": must be >= 1, got " +
+                                std::to_string(value));
+  }
+}
+
+void CheckWidths(const char* key, const std::vector<int>& widths) {
+  for (size_t i = 0; i < widths.size(); ++i) {
+    if (widths[i] < 1) {
+      throw std::invalid_argument(std::string("actor_critic.") + key + "[" + std::to_string(i) +
+                                  "]: width must be >= 1, got " + std::to_string(widths[i]));
+    }
+  }
+}
+
+nn::MlpShape Shape(int in, const std::vector<int>& hidden, int out, nn::Activation act) {
+  nn::MlpShape s;
+  s.widths.push_back(in);
+  s.widths.insert(s.widths.end(), hidden.begin(), hidden.end());
+  s.widths.push_back(out);
+  s.hidden = act;
+  s.output = nn::Activation::kIdentity;
+  return s;
+}
+
+}  // namespace
+
+void ActorCriticConfig::Validate() const {
+  CheckPositive("obs_dim", obs_dim);
+  CheckPositive("privileged_dim", privileged_dim);
+  CheckPositive("action_dim", action_dim);
+  CheckPositive("latent_dim", latent_dim);
+  CheckWidths("encoder_hidden", encoder_hidden);
+  CheckWidths("actor_hidden", actor_hidden);
+  CheckWidths("critic_hidden", critic_hidden);
+  if (!(init_noise_std > 0.0f) || !std::isfinite(init_noise_std)) {
+    throw std::invalid_argument("actor_critic.init_noise_std: must be finite and > 0, got " +
+                                std::to_string(init_noise_std));
+  }
+}
+
+ActorCritic MakeActorCritic(const ActorCriticConfig& config, std::uint64_t seed) {
+  config.Validate();
+  ActorCritic ac;
+  ac.config = config;
+  const int O = config.obs_dim, P = config.privileged_dim, A = config.action_dim;
+  const int Z = config.latent_dim;
+  ac.encoder = Shape(P, config.encoder_hidden, Z, config.activation);
+  ac.actor = Shape(O + Z, config.actor_hidden, A, config.activation);
+  ac.critic = Shape(O + P, config.critic_hidden, 1, config.activation);
+  ac.encoder_offset = 0;
+  ac.actor_offset = ac.encoder.NumParams();
+  ac.critic_offset = ac.actor_offset + ac.actor.NumParams();
+  ac.log_std_offset = ac.critic_offset + ac.critic.NumParams();
+  ac.num_params = ac.log_std_offset + A;
+  ac.theta.resize(ac.num_params);
+  std::mt19937_64 rng(seed);
+  nn::InitMlp(ac.encoder, &rng, ac.theta.data() + ac.encoder_offset);
+  nn::InitMlp(ac.actor, &rng, ac.theta.data() + ac.actor_offset);
+  nn::InitMlp(ac.critic, &rng, ac.theta.data() + ac.critic_offset);
+  ac.theta.segment(ac.log_std_offset, A).setConstant(std::log(config.init_noise_std));
+  ac.obs_normalizer.Reset(O);
+  ac.privileged_normalizer.Reset(P);
+  return ac;
+}
+
+const nn::Matrix& ActorForward(const ActorCritic& ac, const nn::ConstMatrixRef& obs,
+                               const nn::ConstMatrixRef& privileged, ActorCriticWorkspace* ws) {
+  const int O = ac.config.obs_dim, Z = ac.config.latent_dim;
+  const nn::Matrix& latent =
+      nn::MlpForward(ac.encoder, ac.encoder_theta(), privileged, &ws->encoder);
+  ws->actor_in.resize(obs.rows(), O + Z);
+  ws->actor_in.leftCols(O) = obs;
+  ws->actor_in.rightCols(Z) = latent;
+  return nn::MlpForward(ac.actor, ac.actor_theta(), ws->actor_in, &ws->actor);
+}
+
+const nn::Matrix& DeterministicAction(const ActorCritic& ac, const nn::ConstMatrixRef& raw_obs,
+                                      const nn::ConstMatrixRef& raw_privileged,
+                                      ActorCriticWorkspace* ws) {
+  if (!ac.config.normalize_observations) return ActorForward(ac, raw_obs, raw_privileged, ws);
+  ws->obs_normalized.resize(raw_obs.rows(), raw_obs.cols());
+  ws->privileged_normalized.resize(raw_privileged.rows(), raw_privileged.cols());
+  ac.obs_normalizer.Apply(raw_obs, ws->obs_normalized);
+  ac.privileged_normalizer.Apply(raw_privileged, ws->privileged_normalized);
+  return ActorForward(ac, ws->obs_normalized, ws->privileged_normalized, ws);
+}
+
+const nn::Matrix& CriticForward(const ActorCritic& ac, const nn::ConstMatrixRef& obs,
+                                const nn::ConstMatrixRef& privileged, ActorCriticWorkspace* ws) {
+  const int O = ac.config.obs_dim, P = ac.config.privileged_dim;
+  ws->critic_in.resize(obs.rows(), O + P);
+  ws->critic_in.leftCols(O) = obs;
+  ws->critic_in.rightCols(P) = privileged;
+  return nn::MlpForward(ac.critic, ac.critic_theta(), ws->critic_in, &ws->critic);
+}
+
+void ActorCriticBackward(const ActorCritic& ac, const nn::ConstMatrixRef& privileged,
+                         const nn::ConstMatrixRef& d_mu, const nn::ConstMatrixRef& d_value,
+                         ActorCriticWorkspace* ws, nn::Vector* grad) {
+  const int O = ac.config.obs_dim, Z = ac.config.latent_dim;
+  float* g = grad->data();
+  // Actor, with the input gradient of the latent columns only: dlatent = dz_0 W_0[O:, :]^T.
+  ws->d_latent.resize(d_mu.rows(), Z);
+  nn::MatrixRef d_latent(ws->d_latent);
+  nn::MlpBackward(ac.actor, ac.actor_theta(), ws->actor_in, d_mu, &ws->actor, g + ac.actor_offset,
+                  &d_latent, O);
+  // Encoder, end to end through the actor.
+  nn::MlpBackward(ac.encoder, ac.encoder_theta(), privileged, ws->d_latent, &ws->encoder,
+                  g + ac.encoder_offset, nullptr);
+  nn::MlpBackward(ac.critic, ac.critic_theta(), ws->critic_in, d_value, &ws->critic,
+                  g + ac.critic_offset, nullptr);
+}
+
+}  // namespace springbok::ppo

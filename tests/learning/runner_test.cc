@@ -1,0 +1,176 @@
+#include "learning/ppo/runner.h"
+
+#include <gtest/gtest.h>
+#include <tbb/task_arena.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "tests/learning/double_integrator.h"
+
+namespace springbok::ppo {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::DoubleIntegratorEnv;
+using testing::DoubleIntegratorParams;
+
+ActorCriticConfig SmallConfig() {
+  ActorCriticConfig c;
+  c.obs_dim = 2;
+  c.privileged_dim = 2;
+  c.action_dim = 1;
+  c.latent_dim = 2;
+  c.encoder_hidden = {8};
+  c.actor_hidden = {16, 16};
+  c.critic_hidden = {16, 16};
+  return c;
+}
+
+RunnerConfig QuietConfig(int steps) {
+  RunnerConfig r;
+  r.num_steps_per_env = steps;
+  r.seed = 5;
+  r.print_progress = false;
+  return r;
+}
+
+std::string TempDir(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / "springbok_runner_test" / name;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir.string();
+}
+
+void ExpectSameState(const Runner& a, const Runner& b) {
+  EXPECT_EQ(a.iteration(), b.iteration());
+  EXPECT_EQ(a.learning_rate(), b.learning_rate());
+  EXPECT_EQ(a.policy().theta, b.policy().theta) << "weights differ";
+  EXPECT_EQ(a.adam().m, b.adam().m);
+  EXPECT_EQ(a.adam().v, b.adam().v);
+  EXPECT_EQ(a.adam().step, b.adam().step);
+  EXPECT_EQ(a.policy().obs_normalizer.mean, b.policy().obs_normalizer.mean);
+  EXPECT_EQ(a.policy().obs_normalizer.var, b.policy().obs_normalizer.var);
+}
+
+// Check 5: 5 + 5 iterations with a checkpoint (and fresh runner and environment objects) in the
+// middle equal 10 uninterrupted iterations, bit for bit. 25 steps per iteration: episodes of 100
+// steps end in iterations 4 and 8, so the episode statistics are exercised too.
+TEST(RunnerTest, ResumeContinuesBitForBit) {
+  const DoubleIntegratorParams p;
+  const std::string dir = TempDir("resume");
+  DoubleIntegratorEnv env_a(16, p);
+  Runner a(&env_a, SmallConfig(), PpoConfig{}, QuietConfig(25));
+  a.Learn(10);
+
+  const std::string path = dir + "/mid.ckpt";
+  {
+    DoubleIntegratorEnv env_b(16, p);
+    Runner b(&env_b, SmallConfig(), PpoConfig{}, QuietConfig(25));
+    b.Learn(5);
+    b.SaveCheckpoint(path);
+  }
+  DoubleIntegratorEnv env_c(16, p);
+  RunnerConfig other_seed = QuietConfig(25);
+  other_seed.seed = 99;  // everything must come from the checkpoint
+  Runner c(&env_c, SmallConfig(), PpoConfig{}, other_seed);
+  c.LoadCheckpoint(path);
+  EXPECT_EQ(c.iteration(), 5);
+  c.Learn(5);
+  ExpectSameState(a, c);
+  ASSERT_EQ(c.history().size(), 5u);
+  for (int k = 0; k < 5; ++k) {
+    const IterationLog &x = a.history()[5 + k], &y = c.history()[k];
+    EXPECT_EQ(x.mean_reward, y.mean_reward) << "iteration " << x.iteration;
+    EXPECT_EQ(x.mean_episode_length, y.mean_episode_length) << "iteration " << x.iteration;
+    EXPECT_EQ(x.update.kl, y.update.kl) << "iteration " << x.iteration;
+    EXPECT_EQ(x.update.value, y.update.value) << "iteration " << x.iteration;
+  }
+  std::printf(
+      "resume: theta[0..2] uninterrupted %.9g %.9g %.9g, resumed %.9g %.9g %.9g, lr %g %g\n",
+      a.policy().theta[0], a.policy().theta[1], a.policy().theta[2], c.policy().theta[0],
+      c.policy().theta[1], c.policy().theta[2], a.learning_rate(), c.learning_rate());
+}
+
+// Check 6: same seed, same weights with 1 and 2 TBB threads (300 envs: several row blocks).
+TEST(RunnerTest, SameWeightsForOneAndTwoThreads) {
+  const DoubleIntegratorParams p;
+  auto run = [&](int threads) {
+    DoubleIntegratorEnv env(300, p);
+    nn::Vector theta;
+    tbb::task_arena arena(threads);
+    arena.execute([&] {
+      Runner r(&env, SmallConfig(), PpoConfig{}, QuietConfig(8));
+      r.Learn(3);
+      theta = r.policy().theta;
+    });
+    return theta;
+  };
+  const nn::Vector t1 = run(1), t2 = run(2);
+  EXPECT_EQ(t1, t2);
+  std::printf("threads: |theta_1 - theta_2|_max = %g over %ld weights\n",
+              (t1 - t2).cwiseAbs().maxCoeff(), static_cast<long>(t1.size()));
+}
+
+TEST(RunnerTest, WritesCsvCheckpointsAndProgress) {
+  const std::string dir = TempDir("log");
+  DoubleIntegratorEnv env(8, DoubleIntegratorParams{});
+  RunnerConfig rc = QuietConfig(25);
+  rc.log_dir = dir;
+  rc.save_interval = 2;
+  rc.print_progress = true;
+  Runner r(&env, SmallConfig(), PpoConfig{}, rc);
+  ::testing::internal::CaptureStdout();
+  r.Learn(5);
+  const std::string out = ::testing::internal::GetCapturedStdout();
+  for (const char* part : {"it ", "samples/s", "reward", "ep len", "kl", "lr", "ETA"}) {
+    EXPECT_NE(out.find(part), std::string::npos) << part << " missing in\n" << out;
+  }
+  std::ifstream csv(dir + "/progress.csv");
+  std::string header, line;
+  std::getline(csv, header);
+  EXPECT_EQ(header.rfind("iteration,total_steps,samples_per_second", 0), 0u) << header;
+  EXPECT_NE(header.find("mean_reward,mean_episode_length"), std::string::npos);
+  EXPECT_NE(header.find(",kl,learning_rate"), std::string::npos);
+  EXPECT_NE(header.find("final_abs_position"), std::string::npos);
+  int rows = 0;
+  while (std::getline(csv, line)) ++rows;
+  EXPECT_EQ(rows, 5);
+  for (int it : {2, 4, 5}) {
+    EXPECT_TRUE(fs::exists(dir + "/model_" + std::to_string(it) + ".ckpt")) << it;
+  }
+  // Episodes of 100 steps end at iteration 4 (100 / 25): a mean length of 100 is reported.
+  EXPECT_EQ(r.history().back().mean_episode_length, 100.0);
+}
+
+TEST(RunnerTest, MismatchesAreNamed) {
+  DoubleIntegratorEnv env(4, DoubleIntegratorParams{});
+  ActorCriticConfig wrong = SmallConfig();
+  wrong.obs_dim = 3;
+  try {
+    Runner r(&env, wrong, PpoConfig{}, QuietConfig(4));
+    FAIL() << "no throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("actor_critic.obs_dim = 3"), std::string::npos)
+        << e.what();
+  }
+  const std::string dir = TempDir("mismatch");
+  Runner a(&env, SmallConfig(), PpoConfig{}, QuietConfig(4));
+  a.SaveCheckpoint(dir + "/a.ckpt");
+  ActorCriticConfig wider = SmallConfig();
+  wider.actor_hidden = {32, 16};
+  Runner b(&env, wider, PpoConfig{}, QuietConfig(4));
+  const nn::Vector before = b.policy().theta;
+  try {
+    b.LoadCheckpoint(dir + "/a.ckpt");
+    FAIL() << "no throw";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("actor_critic.actor_hidden is [16, 16] in the file"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(b.policy().theta, before);  // unchanged
+}
+
+}  // namespace
+}  // namespace springbok::ppo
