@@ -102,8 +102,8 @@ struct alignas(64) Data {
   CollisionScratch collision_scratch;
 
   // ---- workspaces of the recursive algorithms ----------------------------------------------
-  std::array<Motion, kNumBodies> a_body;        // spatial accelerations (RNEA, ABA)
-  std::array<Force, kNumBodies> f_body;         // spatial forces (RNEA), articulated bias (ABA)
+  std::array<Motion, kNumBodies> a_body;  // spatial accelerations (RNEA, ABA)
+  std::array<Force, kNumBodies> f_body;   // spatial forces (RNEA), articulated bias (ABA)
   // (CRBA and ABA keep their leg-lane workspaces on the stack, engine/leg_lanes.h.)
 };
 

@@ -60,8 +60,8 @@ void Validate(const Model& model) {
   }
   for (int l = 0; l < kNumLegs; ++l) {
     if (std::abs(model.knee_flexion_sign[l]) != 1.0) {
-      fail("knee_flexion_sign[" + std::to_string(l) + "] = " +
-           std::to_string(model.knee_flexion_sign[l]) + " (must be +1 or -1)");
+      fail("knee_flexion_sign[" + std::to_string(l) +
+           "] = " + std::to_string(model.knee_flexion_sign[l]) + " (must be +1 or -1)");
     }
   }
   if (!(model.foot_radius > 0.0)) fail("foot radius must be > 0");

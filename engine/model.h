@@ -83,8 +83,9 @@ struct Model {
   VecJ damping;         // viscous joint damping (N m s / rad)
   VecJ q_stand;         // standing pose (rad)
   /// Knee flexion of leg l is knee_flexion_sign[l] * q_KFE (+1 or -1): the sign that makes
-  /// bending the knee a positive flexion, the coordinate of the knee springs (engine/joint_spring.h,
-  /// robots/cam_knee.h). ANYmal C: -1 for the front legs (KFE stands at -0.8), +1 for the hind.
+  /// bending the knee a positive flexion, the coordinate of the knee springs
+  /// (engine/joint_spring.h, robots/cam_knee.h). ANYmal C: -1 for the front legs (KFE stands at
+  /// -0.8), +1 for the hind.
   std::array<double, kNumLegs> knee_flexion_sign{-1.0, -1.0, 1.0, 1.0};
 
   /// Foot sphere centre in the shank (KFE body) frame, per leg (m), and its radius (m).

@@ -21,8 +21,9 @@ void Integrate(const Model& model, Data* data);
 /// Inputs are data->q_target, qd_target, tau_feedforward and the external wrench. Afterwards
 /// data->tau_motor holds the motor torque that was applied (within the torque-speed envelope of
 /// engine/actuation.h), data->tau_passive the passive torque (damping + springs),
-/// data->tau_spring the knee springs' part of it, data->vdot the mean acceleration over the step and the
-/// contact results their forces. Performs no heap allocation on the common path (feet only).
+/// data->tau_spring the knee springs' part of it, data->vdot the mean acceleration over the step
+/// and the contact results their forces. Performs no heap allocation on the common path (feet
+/// only).
 void Step(const Model& model, const terrains::Heightfield& terrain, Data* data);
 
 /// The same step with no terrain (free flight): joint limits only.

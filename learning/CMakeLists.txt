@@ -21,3 +21,5 @@ target_link_libraries(springbok_ppo PUBLIC springbok_nn)
 
 add_library(springbok_learning INTERFACE)
 target_link_libraries(springbok_learning INTERFACE springbok_robots springbok_nn springbok_ppo)
+add_subdirectory(env)
+target_link_libraries(springbok_learning INTERFACE springbok_env)

@@ -13,3 +13,4 @@ springbok_add_test(runner_test runner_test.cc springbok_ppo)
 # Known-answer and sanity learning tasks (the tasks live in the test headers).
 springbok_add_test(lqr_test lqr_test.cc springbok_ppo)
 springbok_add_test(pendulum_test pendulum_test.cc springbok_ppo)
+add_subdirectory(env)
