@@ -34,13 +34,12 @@ AffineJointTorque PdMotorTorque(const Model& model, const Data& data) {
   return out;
 }
 
-AffineJointTorque PassiveTorque(const Model& model, const Data& data, AffineJointTorque* spring) {
+AffineJointTorque PassiveTorque(const Model& model, const Data& data, KneeSpringTorque* springs) {
   const double dt = model.options.dt;
   AffineJointTorque out;
   out.tau0 = -model.damping.cwiseProduct(data.v.tail<kNumJoints>());
   out.slope = dt * model.damping;
-  spring->tau0.setZero();
-  spring->slope.setZero();
+  *springs = KneeSpringTorque{};
   for (int l = 0; l < kNumLegs; ++l) {
     const JointSpringTable& table = data.knee_spring[l];
     if (!table.active()) continue;
@@ -48,16 +47,15 @@ AffineJointTorque PassiveTorque(const Model& model, const Data& data, AffineJoin
     const double sign = model.knee_flexion_sign[l];
     double tau_s, k_q;  // in flexion coordinates; k_q is the same in joint coordinates
     table.TorqueAndRate(sign * data.q[7 + j], &tau_s, &k_q);
-    const double qd = data.v[6 + j];
     if (k_q < 0.0) {
-      spring->tau0[j] = sign * tau_s + dt * k_q * qd;
-      spring->slope[j] = -dt * dt * k_q;
+      springs->tau0[l] = sign * tau_s + dt * k_q * data.v[6 + j];
+      springs->slope[l] = -dt * dt * k_q;
     } else {
-      spring->tau0[j] = sign * tau_s;
+      springs->tau0[l] = sign * tau_s;
     }
+    out.tau0[j] += springs->tau0[l];
+    out.slope[j] += springs->slope[l];
   }
-  out.tau0 += spring->tau0;
-  out.slope += spring->slope;
   return out;
 }
 

@@ -2,6 +2,7 @@
 // and damping can be integrated implicitly (DESIGN.md section 2).
 #pragma once
 
+#include <array>
 #include <limits>
 
 #include "engine/data.h"
@@ -35,13 +36,26 @@ AffineJointTorque PdMotorTorque(const Model& model, const Data& data);
 /// pushing in the direction of `sign` (+1 or -1).
 double AvailableTorque(double torque_limit, double velocity_limit, double qd, double sign);
 
+/// The knee springs' torque of one step on each leg's KFE: tau_l = tau0[l] - slope[l] * a_KFE.
+struct KneeSpringTorque {
+  std::array<double, kNumLegs> tau0{};   // N m
+  std::array<double, kNumLegs> slope{};  // N m s^2 / rad
+  /// The springs' joint torques (zero on HAA and HFE) for joint accelerations a.
+  VecJ At(const VecJ& a) const {
+    VecJ tau = VecJ::Zero();
+    for (int l = 0; l < kNumLegs; ++l) {
+      tau[kJointsPerLeg * l + 2] = tau0[l] - slope[l] * a[kJointsPerLeg * l + 2];
+    }
+    return tau;
+  }
+};
+
 /// Passive joint torque: viscous damping, implicit, tau = -d v+ = -d qd - dt d a, plus the knee
 /// springs of data.knee_spring, linearised about the start of the step:
 ///   tau_s(q+) ~ tau_s(q) + k_q dt (qd + dt a),  k_q = d(tau_s)/dq,
 /// implicit where the spring stiffens (k_q < 0, the spring's own stiffness adds to the
 /// diagonal), explicit where k_q >= 0 (slack, or a cam whose lever arm shrinks) so that the
-/// factorised matrix stays positive definite. The springs' part alone is returned in *spring
-/// (zero on HAA and HFE).
-AffineJointTorque PassiveTorque(const Model& model, const Data& data, AffineJointTorque* spring);
+/// factorised matrix stays positive definite. The springs' part alone is returned in *springs.
+AffineJointTorque PassiveTorque(const Model& model, const Data& data, KneeSpringTorque* springs);
 
 }  // namespace springbok::engine

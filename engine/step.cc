@@ -53,8 +53,8 @@ void StepImpl(const Model& model, const terrains::Heightfield* terrain, Data* da
   }
 
   AffineJointTorque motor = PdMotorTorque(model, *data);
-  AffineJointTorque spring;
-  const AffineJointTorque passive = PassiveTorque(model, *data, &spring);
+  KneeSpringTorque springs;
+  const AffineJointTorque passive = PassiveTorque(model, *data, &springs);
 
   // External wrench on the base, from W into the base's generalised force (in B).
   const Mat3& R_WB = data->X_WB[0].R;
@@ -98,7 +98,7 @@ void StepImpl(const Model& model, const terrains::Heightfield* terrain, Data* da
   }
   data->tau_motor = motor.At(a_joint);
   data->tau_passive = passive.At(a_joint);
-  data->tau_spring = spring.At(a_joint);
+  data->tau_spring = springs.At(a_joint);
   data->tau.head<6>() = base_force;
   data->tau.tail<kNumJoints>() = data->tau_motor + data->tau_passive;
   data->vdot = (v_next - data->v) / dt;
