@@ -11,9 +11,25 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Core>
+#include <random>
 #include <string>
 
+#include "learning/nn/types.h"
+
 namespace springbok::testing {
+
+/// A rows x cols float matrix with entries uniform in [-scale, scale].
+inline nn::Matrix RandomMatrix(int rows, int cols, std::mt19937_64* rng, float scale = 1.0f) {
+  std::uniform_real_distribution<float> u(-scale, scale);
+  nn::Matrix m(rows, cols);
+  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = u(*rng);
+  return m;
+}
+
+/// sum_ij a_ij b_ij in double: the scalar test loss <a, b> of a network output a.
+inline double Dot(const nn::Matrix& a, const nn::Matrix& b) {
+  return (a.cast<double>().array() * b.cast<double>().array()).sum();
+}
 
 /// Central differences (L(theta + h e_i) - L(theta - h e_i)) / 2h, in double, of loss(theta).
 template <typename Loss>

@@ -13,13 +13,7 @@ namespace {
 
 using testing::ExpectGradientNear;
 using testing::FiniteDifferenceGradient;
-
-Matrix RandomMatrix(int rows, int cols, std::mt19937_64* rng, float scale = 1.0f) {
-  std::uniform_real_distribution<float> u(-scale, scale);
-  Matrix m(rows, cols);
-  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = u(*rng);
-  return m;
-}
+using testing::RandomMatrix;
 
 double NormalLogPdf(double x, double mu, double sigma) {
   return -0.5 * (x - mu) * (x - mu) / (sigma * sigma) - std::log(sigma) -

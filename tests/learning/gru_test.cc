@@ -12,19 +12,10 @@
 namespace springbok::nn {
 namespace {
 
+using testing::Dot;
 using testing::ExpectGradientNear;
 using testing::FiniteDifferenceGradient;
-
-Matrix RandomMatrix(int rows, int cols, std::mt19937_64* rng, float scale = 1.0f) {
-  std::uniform_real_distribution<float> u(-scale, scale);
-  Matrix m(rows, cols);
-  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = u(*rng);
-  return m;
-}
-
-double Dot(const Matrix& a, const Matrix& b) {
-  return (a.cast<double>().array() * b.cast<double>().array()).sum();
-}
+using testing::RandomMatrix;
 
 double Sigmoid(double x) { return 1.0 / (1.0 + std::exp(-x)); }
 

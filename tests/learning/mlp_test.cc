@@ -11,19 +11,10 @@
 namespace springbok::nn {
 namespace {
 
+using testing::Dot;
 using testing::ExpectGradientNear;
 using testing::FiniteDifferenceGradient;
-
-Matrix RandomMatrix(int rows, int cols, std::mt19937_64* rng) {
-  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
-  Matrix m(rows, cols);
-  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = u(*rng);
-  return m;
-}
-
-double Dot(const Matrix& a, const Matrix& b) {
-  return (a.cast<double>().array() * b.cast<double>().array()).sum();
-}
+using testing::RandomMatrix;
 
 MlpShape SmallShape() {
   MlpShape s;
