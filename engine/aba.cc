@@ -83,8 +83,6 @@ const VecV& Aba(const Model& model, Data* data, const VecV& tau, const VecJ& arm
   using lanes::PerLeg;
   using lanes::PerLeg3;
   // Body and joint of level k (0 HAA, 1 HFE, 2 KFE) of leg l.
-  auto body = [](int l, int k) { return 1 + kJointsPerLeg * l + k; };
-  auto joint = [](int l, int k) { return kJointsPerLeg * l + k; };
   const Transform& X_W0 = data->X_WB[0];
   const Motion v0 = X_W0.Act(data->v_body[0]);
 
@@ -98,16 +96,17 @@ const VecV& Aba(const Model& model, Data* data, const VecV& tau, const VecJ& arm
   // rigid inertias I_b in W and bias forces p_b = v_b x* I_b v_b.
   Spatial6L v_parent = lanes::Broadcast(v0.lin, v0.ang);
   for (int k = 0; k < kJointsPerLeg; ++k) {
-    const Mat3L R = lanes::PerLeg33([&](int l) -> const Mat3& { return data->X_WB[body(l, k)].R; });
-    const Vec3L p = PerLeg3([&](int l) -> const Vec3& { return data->X_WB[body(l, k)].p; });
+    const Mat3L R =
+        lanes::PerLeg33([&](int l) -> const Mat3& { return data->X_WB[LegBody(l, k)].R; });
+    const Vec3L p = PerLeg3([&](int l) -> const Vec3& { return data->X_WB[LegBody(l, k)].p; });
     const Vec3L axis_W =
-        R * PerLeg3([&](int l) -> const Vec3& { return model.joint_axis[joint(l, k)]; });
+        R * PerLeg3([&](int l) -> const Vec3& { return model.joint_axis[LegJoint(l, k)]; });
     S[k] = {Cross(p, axis_W), axis_W};  // rotation about axis_W through the joint origin
-    const Spatial6L s_qd = S[k] * PerLeg([&](int l) { return data->v[6 + joint(l, k)]; });
+    const Spatial6L s_qd = S[k] * PerLeg([&](int l) { return data->v[6 + LegJoint(l, k)]; });
     const Spatial6L v = v_parent + s_qd;
     c[k] = lanes::CrossMotion(v, s_qd);
     const lanes::InertiaL I_W = lanes::Act(R, p, lanes::PerLegInertia([&](int l) -> const Inertia& {
-                                             return model.inertia[body(l, k)];
+                                             return model.inertia[LegBody(l, k)];
                                            }));
     SetRigid(I_W, &IA[k]);
     pA[k] = lanes::CrossForce(v, I_W * v);
@@ -123,8 +122,8 @@ const VecV& Aba(const Model& model, Data* data, const VecV& tau, const VecJ& arm
   // takes I^a = I^A - U U^T / D and p^a = p^A + I^a c + U u / D (same frame: no transform).
   for (int k = kJointsPerLeg - 1; k >= 0; --k) {
     U[k] = IA[k] * S[k];
-    D_inv[k] = 1.0 / (Dot(S[k], U[k]) + PerLeg([&](int l) { return armature[joint(l, k)]; }));
-    u[k] = PerLeg([&](int l) { return tau[6 + joint(l, k)]; }) - Dot(pA[k], S[k]);
+    D_inv[k] = 1.0 / (Dot(S[k], U[k]) + PerLeg([&](int l) { return armature[LegJoint(l, k)]; }));
+    u[k] = PerLeg([&](int l) { return tau[6 + LegJoint(l, k)]; }) - Dot(pA[k], S[k]);
     // With I^a c = I^A c - U (U . c) / D: p^a = p^A + I^A c + U (u - U . c) / D.
     const Spatial6L pa = pA[k] + IA[k] * c[k] + U[k] * ((u[k] - Dot(U[k], c[k])) * D_inv[k]);
     ArticulatedL& Ia = IA[k];  // I^A is not needed any more: make it I^a in place
@@ -164,8 +163,8 @@ const VecV& Aba(const Model& model, Data* data, const VecV& tau, const VecJ& arm
     const Lanes qdd = (u[k] - Dot(U[k], a_prime)) * D_inv[k];
     const Spatial6L a = a_prime + S[k] * qdd;
     for (int l = 0; l < kNumLegs; ++l) {
-      data->a_body[body(l, k)] = {lanes::Lane(a.lin, l), lanes::Lane(a.ang, l)};
-      data->vdot[6 + joint(l, k)] = qdd[l];
+      data->a_body[LegBody(l, k)] = {lanes::Lane(a.lin, l), lanes::Lane(a.ang, l)};
+      data->vdot[6 + LegJoint(l, k)] = qdd[l];
     }
     a_parent = a;
   }

@@ -43,7 +43,7 @@ AffineJointTorque PassiveTorque(const Model& model, const Data& data, KneeSpring
   for (int l = 0; l < kNumLegs; ++l) {
     const JointSpringTable& table = data.knee_spring[l];
     if (!table.active()) continue;
-    const int j = kJointsPerLeg * l + 2;  // KFE
+    const int j = LegJoint(l, 2);  // KFE
     const double sign = model.knee_flexion_sign[l];
     double tau_s, k_q;  // in flexion coordinates; k_q is the same in joint coordinates
     table.TorqueAndRate(sign * data.q[7 + j], &tau_s, &k_q);

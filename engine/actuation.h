@@ -44,7 +44,7 @@ struct KneeSpringTorque {
   VecJ At(const VecJ& a) const {
     VecJ tau = VecJ::Zero();
     for (int l = 0; l < kNumLegs; ++l) {
-      tau[kJointsPerLeg * l + 2] = tau0[l] - slope[l] * a[kJointsPerLeg * l + 2];
+      tau[LegJoint(l, 2)] = tau0[l] - slope[l] * a[LegJoint(l, 2)];
     }
     return tau;
   }

@@ -390,14 +390,14 @@ void CollideFeet(const Model& model, const Heightfield& terrain, const Data& dat
     const Vec3& c = data.p_WF[leg];
     // Speculative margin: the distance the foot can travel in this step (with headroom for the
     // step's acceleration), so that a fast swing cannot pass the surface between two detections.
-    const int shank = 1 + kJointsPerLeg * leg + 2;
+    const int shank = LegBody(leg, 2);
     const Motion& v_S = data.v_body[shank];
     const double speed = (v_S.lin + v_S.ang.cross(model.foot_offset[leg])).norm();
     const double margin = model.options.contact_margin + 1.5 * model.options.dt * speed;
     const TerrainProximity prox = NearestTerrainPoint(terrain, c, r + margin);
     if (!(prox.distance - r < margin)) continue;  // also drops a non-finite foot (+inf)
     Contact contact;
-    contact.body = 1 + kJointsPerLeg * leg + 2;  // the shank (KFE body)
+    contact.body = shank;  // the KFE body
     contact.leg = leg;
     contact.shape = -1;
     contact.n_W = prox.n_W;

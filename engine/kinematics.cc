@@ -29,12 +29,11 @@ void ForwardKinematics(const Model& model, Data* data) {
   Vec3L v_lin = lanes::Broadcast(data->v_body[0].lin);
   Vec3L v_ang = lanes::Broadcast(data->v_body[0].ang);
   for (int k = 0; k < kJointsPerLeg; ++k) {
-    auto joint = [k](int l) { return kJointsPerLeg * l + k; };
     const Vec3L a =
-        lanes::PerLeg3([&](int l) -> const Vec3& { return model.joint_axis[joint(l)]; });
+        lanes::PerLeg3([&](int l) -> const Vec3& { return model.joint_axis[LegJoint(l, k)]; });
     const Vec3L p_PB =
-        lanes::PerLeg3([&](int l) -> const Vec3& { return model.joint_offset[joint(l)]; });
-    const Lanes angle = lanes::PerLeg([&](int l) { return q[7 + joint(l)]; });
+        lanes::PerLeg3([&](int l) -> const Vec3& { return model.joint_offset[LegJoint(l, k)]; });
+    const Lanes angle = lanes::PerLeg([&](int l) { return q[7 + LegJoint(l, k)]; });
     Lanes s, c;
     for (int l = 0; l < kNumLegs; ++l) {
       s[l] = std::sin(angle[l]);
@@ -60,12 +59,12 @@ void ForwardKinematics(const Model& model, Data* data) {
     // The axis is invariant under its own rotation, so S_b = (0, axis) in the body frame too:
     // v_b = X_PB^-1 v_parent + (0, axis qd).
     const Vec3L lin = lanes::TransposeTimes(R, v_lin - lanes::Cross(p_PB, v_ang));
-    const Vec3L ang =
-        lanes::TransposeTimes(R, v_ang) + a * lanes::PerLeg([&](int l) { return v[6 + joint(l)]; });
+    const Vec3L ang = lanes::TransposeTimes(R, v_ang) +
+                      a * lanes::PerLeg([&](int l) { return v[6 + LegJoint(l, k)]; });
     for (int l = 0; l < kNumLegs; ++l) {
-      const int b = 1 + joint(l);
+      const int b = LegBody(l, k);
       lanes::StoreLane(R, l, &data->X_PB[b].R);
-      data->X_PB[b].p = model.joint_offset[joint(l)];
+      data->X_PB[b].p = model.joint_offset[LegJoint(l, k)];
       lanes::StoreLane(R_W, l, &data->X_WB[b].R);
       lanes::StoreLane(p_W, l, &data->X_WB[b].p);
       lanes::StoreLane(lin, l, &data->v_body[b].lin);
@@ -77,7 +76,7 @@ void ForwardKinematics(const Model& model, Data* data) {
     v_ang = ang;
   }
   for (int l = 0; l < kNumLegs; ++l) {
-    data->p_WF[l] = data->X_WB[1 + kJointsPerLeg * l + 2].ActPoint(model.foot_offset[l]);
+    data->p_WF[l] = data->X_WB[LegBody(l, 2)].ActPoint(model.foot_offset[l]);
   }
 }
 

@@ -33,6 +33,9 @@ using MatV = Eigen::Matrix<double, kNv, kNv>;
 constexpr int ParentBody(int b) { return (b - 1) % kJointsPerLeg == 0 ? 0 : b - 1; }
 /// Leg of joint j.
 constexpr int LegOfJoint(int j) { return j / kJointsPerLeg; }
+/// Joint index of level k (0 HAA, 1 HFE, 2 KFE) of leg l, and the body it moves.
+constexpr int LegJoint(int l, int k) { return kJointsPerLeg * l + k; }
+constexpr int LegBody(int l, int k) { return 1 + LegJoint(l, k); }
 
 /// Simulation options.
 struct Options {

@@ -14,8 +14,6 @@ VecV Rnea(const Model& model, Data* data, const VecV& vdot) {
   using lanes::Mat3L;
   using lanes::Spatial6L;
   using lanes::Vec3L;
-  auto body = [](int l, int k) { return 1 + kJointsPerLeg * l + k; };
-  auto joint = [](int l, int k) { return kJointsPerLeg * l + k; };
 
   // Gravity enters as a fictitious upward acceleration of the base (Featherstone sec. 5.3):
   // a_0 = vdot_B - (R_WB^T g, 0).
@@ -32,20 +30,21 @@ VecV Rnea(const Model& model, Data* data, const VecV& vdot) {
   std::array<Spatial6L, kJointsPerLeg> f;
   Spatial6L a_parent = lanes::Broadcast(data->a_body[0].lin, data->a_body[0].ang);
   for (int k = 0; k < kJointsPerLeg; ++k) {
-    R[k] = lanes::PerLeg33([&](int l) -> const Mat3& { return data->X_PB[body(l, k)].R; });
-    p[k] = lanes::PerLeg3([&](int l) -> const Vec3& { return data->X_PB[body(l, k)].p; });
-    axis[k] = lanes::PerLeg3([&](int l) -> const Vec3& { return model.joint_axis[joint(l, k)]; });
+    R[k] = lanes::PerLeg33([&](int l) -> const Mat3& { return data->X_PB[LegBody(l, k)].R; });
+    p[k] = lanes::PerLeg3([&](int l) -> const Vec3& { return data->X_PB[LegBody(l, k)].p; });
+    axis[k] =
+        lanes::PerLeg3([&](int l) -> const Vec3& { return model.joint_axis[LegJoint(l, k)]; });
     const Spatial6L vb = {
-        lanes::PerLeg3([&](int l) -> const Vec3& { return data->v_body[body(l, k)].lin; }),
-        lanes::PerLeg3([&](int l) -> const Vec3& { return data->v_body[body(l, k)].ang; })};
-    const Vec3L w_qd = axis[k] * lanes::PerLeg([&](int l) { return data->v[6 + joint(l, k)]; });
+        lanes::PerLeg3([&](int l) -> const Vec3& { return data->v_body[LegBody(l, k)].lin; }),
+        lanes::PerLeg3([&](int l) -> const Vec3& { return data->v_body[LegBody(l, k)].ang; })};
+    const Vec3L w_qd = axis[k] * lanes::PerLeg([&](int l) { return data->v[6 + LegJoint(l, k)]; });
     // X_PB^-1 a = (R^T (a_lin - p x a_ang), R^T a_ang); v_b x (0, w_qd) = (v x w_qd, w x w_qd).
     Spatial6L ab = {lanes::TransposeTimes(R[k], a_parent.lin - lanes::Cross(p[k], a_parent.ang)) +
                         lanes::Cross(vb.lin, w_qd),
                     lanes::TransposeTimes(R[k], a_parent.ang) + lanes::Cross(vb.ang, w_qd) +
-                        axis[k] * lanes::PerLeg([&](int l) { return vdot[6 + joint(l, k)]; })};
+                        axis[k] * lanes::PerLeg([&](int l) { return vdot[6 + LegJoint(l, k)]; })};
     const lanes::InertiaL I =
-        lanes::PerLegInertia([&](int l) -> const Inertia& { return model.inertia[body(l, k)]; });
+        lanes::PerLegInertia([&](int l) -> const Inertia& { return model.inertia[LegBody(l, k)]; });
     f[k] = I * ab + lanes::CrossForce(vb, I * vb);
     a_parent = ab;
   }
@@ -57,7 +56,7 @@ VecV Rnea(const Model& model, Data* data, const VecV& vdot) {
     const Lanes tau_k = Dot(axis[k], f[k].ang);
     const Vec3L f_lin = R[k] * f[k].lin;
     const Spatial6L f_parent = {f_lin, R[k] * f[k].ang + lanes::Cross(p[k], f_lin)};
-    for (int l = 0; l < kNumLegs; ++l) tau[6 + joint(l, k)] = tau_k[l];
+    for (int l = 0; l < kNumLegs; ++l) tau[6 + LegJoint(l, k)] = tau_k[l];
     if (k > 0) {
       f[k - 1] += f_parent;
     } else {

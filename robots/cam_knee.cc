@@ -331,7 +331,7 @@ CamDesign FirstPrinciplesCamDesign(const engine::Model& model, const CamKneePara
   const engine::VecJ tau = StaticStandingTorque(model, q_joints);
   double hold = 0.0, flexion = 0.0;  // means over the legs, in flexion coordinates
   for (int l = 0; l < engine::kNumLegs; ++l) {
-    const int j = engine::kJointsPerLeg * l + 2;
+    const int j = engine::LegJoint(l, 2);
     const double sign = model.knee_flexion_sign[l];
     hold += -sign * tau[j] / engine::kNumLegs;  // the extending torque that holds the knee
     flexion += KneeFlexion(q_joints[j], sign) / engine::kNumLegs;

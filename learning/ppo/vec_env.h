@@ -15,6 +15,7 @@
 //    RNG streams, episode counters), so that a resumed training run continues bit for bit.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -52,6 +53,15 @@ struct VecEnvOutput {
     rewards.setZero(spec.num_envs);
     dones.assign(spec.num_envs, 0);
     time_outs.assign(spec.num_envs, 0);
+    episodes.clear();
+  }
+
+  /// Clears the per-step results (rewards, dones, time-outs, episodes), keeping the sizes, as
+  /// after a Reset().
+  void ClearStepResults() {
+    rewards.setZero();
+    std::fill(dones.begin(), dones.end(), 0);
+    std::fill(time_outs.begin(), time_outs.end(), 0);
     episodes.clear();
   }
 };

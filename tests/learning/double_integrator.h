@@ -82,10 +82,7 @@ class DoubleIntegratorEnv : public ppo::VecEnv {
       rng_[e].seed(seed * 1000003ULL + static_cast<std::uint64_t>(e));
       StartEpisode(e);
     }
-    out->rewards.setZero();
-    std::fill(out->dones.begin(), out->dones.end(), 0);
-    std::fill(out->time_outs.begin(), out->time_outs.end(), 0);
-    out->episodes.clear();
+    out->ClearStepResults();
     Write(out);
   }
 

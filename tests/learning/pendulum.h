@@ -67,10 +67,7 @@ class PendulumEnv : public ppo::VecEnv {
       rng_[e].seed(seed * 7919ULL + static_cast<std::uint64_t>(e));
       StartEpisode(e);
     }
-    out->rewards.setZero();
-    std::fill(out->dones.begin(), out->dones.end(), 0);
-    std::fill(out->time_outs.begin(), out->time_outs.end(), 0);
-    out->episodes.clear();
+    out->ClearStepResults();
     Write(out);
   }
 
