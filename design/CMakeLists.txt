@@ -13,6 +13,10 @@ add_library(springbok_bo STATIC
 target_include_directories(springbok_bo SYSTEM PUBLIC ${LBFGSPP_INCLUDE_DIR})
 target_link_libraries(springbok_bo PUBLIC Eigen3::Eigen Boost::headers)
 
-# The objective/ and sweep parts of design/ (later issues) evaluate designs with a learning/ policy.
+# springbok_objective: evaluating knee designs with a trained policy on the locomotion task
+# (objective.h); depends on learning/.
+add_library(springbok_objective STATIC objective.cc)
+target_link_libraries(springbok_objective PUBLIC springbok_learning)
+
 add_library(springbok_design INTERFACE)
-target_link_libraries(springbok_design INTERFACE springbok_bo springbok_learning)
+target_link_libraries(springbok_design INTERFACE springbok_bo springbok_objective)

@@ -14,6 +14,7 @@ add_library(springbok_ppo STATIC
   ppo/actor_critic.cc
   ppo/checkpoint.cc
   ppo/normalizer.cc
+  ppo/policy_file.cc
   ppo/ppo.cc
   ppo/rollout_storage.cc
   ppo/runner.cc)

@@ -30,6 +30,10 @@ CurriculumParams Validated(CurriculumParams p) {
   }
   if (p.max_init_row < 0) Fail("max_init_row", std::to_string(p.max_init_row), "must be >= 0");
   p.max_init_row = std::min(p.max_init_row, p.num_rows - 1);
+  if (p.min_init_row < 0 || p.min_init_row > p.max_init_row) {
+    Fail("min_init_row", std::to_string(p.min_init_row),
+         "must be in [0, max_init_row] (max_init_row is clamped to num_rows - 1)");
+  }
   return p;
 }
 
@@ -106,8 +110,9 @@ Eigen::Vector3d Curriculum::TileCentre(const Tile& tile) const {
 
 Tile Curriculum::InitialTile(int env) const {
   const auto key = static_cast<std::uint64_t>(env);
-  const auto span = static_cast<std::uint64_t>(params_.max_init_row + 1);
-  return {static_cast<int>(HashKeys(params_.seed, key, 0, kInitialRowKey) % span),
+  const auto span = static_cast<std::uint64_t>(params_.max_init_row - params_.min_init_row + 1);
+  return {params_.min_init_row +
+              static_cast<int>(HashKeys(params_.seed, key, 0, kInitialRowKey) % span),
           env % num_cols()};
 }
 

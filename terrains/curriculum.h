@@ -47,7 +47,8 @@ struct CurriculumParams {
   double cell_size = 0.1;      ///< grid spacing [m]
   double border = 2.0;         ///< flat margin around all tiles [m], >= 0
   double platform_size = 2.0;  ///< flat spawn square at each tile centre [m]
-  int max_init_row = 4;        ///< initial rows are uniform in [0, max_init_row] (clamped)
+  int max_init_row = 4;  ///< initial rows are uniform in [min_init_row, max_init_row] (clamped)
+  int min_init_row = 0;  ///< (evaluation on one row: min_init_row = max_init_row)
   std::uint64_t seed = 0;      ///< seeds every tile and every random row choice
 };
 

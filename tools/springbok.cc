@@ -3,6 +3,9 @@
 //   springbok robot   what a robot model contains (built-in ANYmal C or a URDF)
 //   springbok mjcf    write a robot (and terrain) as MJCF for MuJoCo
 //   springbok terrain write a generated terrain as a greyscale image (PGM) and a mesh (OBJ)
+//   springbok optimize Bayesian optimisation of a test function or an external program
+//   springbok train   train the design-conditioned teacher with PPO (tools/train_command.h)
+//   springbok eval    evaluate a policy on knee designs (tools/eval_command.h)
 // Commands that simulate take --robot <file.urdf> (default: the built-in ANYmal C).
 #include <oneapi/tbb/info.h>
 
@@ -15,10 +18,12 @@
 
 #include "terrains/export.h"
 #include "terrains/generators.h"
+#include "tools/eval_command.h"
 #include "tools/optimize_command.h"
 #include "tools/robot_command.h"
 #include "tools/terrain_spec.h"
 #include "tools/throughput.h"
+#include "tools/train_command.h"
 
 namespace springbok::tools {
 namespace {
@@ -148,12 +153,18 @@ int main(int argc, char** argv) {
       ->capture_default_str();
 
   CLI::App* optimize_cmd = springbok::tools::AddOptimizeCommand(app);
+  springbok::tools::TrainOptions train;
+  CLI::App* train_cmd = springbok::tools::AddTrainCommand(app, &train);
+  springbok::tools::EvalOptions eval;
+  CLI::App* eval_cmd = springbok::tools::AddEvalCommand(app, &eval);
 
   CLI11_PARSE(app, argc, argv);
   try {
     if (*bench_cmd) return springbok::tools::RunBench(bench, robot, terrain_specs, dts);
     if (*robot_cmd) return springbok::tools::RunRobot(robot);
     if (*optimize_cmd) return springbok::tools::RunOptimize(*optimize_cmd);
+    if (*train_cmd) return springbok::tools::RunTrain(train);
+    if (*eval_cmd) return springbok::tools::RunEval(eval);
     if (*mjcf_cmd) {
       return springbok::tools::RunMjcf(robot, mjcf_terrain, mjcf_seed, mjcf_out);
     }

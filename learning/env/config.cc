@@ -64,6 +64,7 @@ std::vector<Field> Fields(EnvConfig* c) {
       {"rewards.joint_speed_limit", &r.joint_speed_limit, "weight of joint speed over the limit"},
       {"rewards.soft_speed_limit", &r.soft_speed_limit, "fraction of the speed limit that is free"},
       {"rewards.foot_slip", &r.foot_slip, "weight of contact foot speed_xy^2"},
+      {"rewards.only_positive", &r.only_positive, "clip each step's reward at 0 from below"},
       {"termination.episode_length_s", &t.episode_length_s, "time-out (s)"},
       {"termination.max_tilt", &t.max_tilt, "base tilt that ends the episode (rad)"},
       {"termination.base_contact", &t.base_contact, "end on base contact"},
@@ -104,7 +105,8 @@ std::vector<Field> Fields(EnvConfig* c) {
       {"curriculum.cell_size", &cu.cell_size, "heightfield cell (m)"},
       {"curriculum.border", &cu.border, "flat border (m)"},
       {"curriculum.platform_size", &cu.platform_size, "spawn platform side (m)"},
-      {"curriculum.max_init_row", &cu.max_init_row, "initial rows in [0, max_init_row]"},
+      {"curriculum.max_init_row", &cu.max_init_row, "initial rows in [min_init_row, max_init_row]"},
+      {"curriculum.min_init_row", &cu.min_init_row, "lowest initial row (= max: one row)"},
       {"curriculum.seed", &cu.seed, "terrain seed"},
   };
 }

@@ -64,6 +64,9 @@ struct RewardConfig {
   double joint_speed_limit = -1.0;     ///< w of sum_j max(|qd_j| - soft * qd_max_j, 0).
   double soft_speed_limit = 0.9;       ///< soft: fraction of the velocity limit that is free.
   double foot_slip = -0.1;             ///< w of sum_l contact_l |v_foot_l_xy|^2.
+  /// Clip each step's reward at 0 from below (legged_gym's only_positive_rewards): with negative
+  /// steps, ending the episode early pays, and PPO learns to fall.
+  bool only_positive = true;
 };
 
 /// Termination.

@@ -302,6 +302,9 @@ void LocomotionEnv::FinishEpisode(int env, bool fell, bool time_out, bool diverg
                         diverged ? 1.0 : 0.0,
                         s.step * config_.policy_dt(),
                         s.metrics.reward_sum};
+  for (int j = 0; j < kNumJoints; ++j) {
+    slot.ended_metrics[kPeakTorqueJointMetric + j] = s.metrics.peak_torque_joint[j];
+  }
   if (diverged) {
     ++slot.divergences;
   } else {

@@ -40,7 +40,7 @@
 namespace springbok::env {
 
 /// Per-episode metrics, the order of VecEnvSpec::metric_names.
-inline constexpr std::array<const char*, 9> kMetricNames = {
+inline constexpr std::array<const char*, 21> kMetricNames = {
     "cotr",            ///< sum tau_motor^2 dt / (m g distance)
     "tracking_error",  ///< mean |c_xy - v_xy| (m/s)
     "peak_torque",     ///< max |tau_motor| (N m)
@@ -50,7 +50,14 @@ inline constexpr std::array<const char*, 9> kMetricNames = {
     "diverged",        ///< 1 if it was reset because the simulation diverged
     "length_s",        ///< episode duration (s)
     "return",          ///< undiscounted sum of rewards
+    // max |tau_motor_j| per joint (N m), in the engine's joint order (legs LF, RF, LH, RH)
+    "peak_torque_LF_HAA", "peak_torque_LF_HFE", "peak_torque_LF_KFE",
+    "peak_torque_RF_HAA", "peak_torque_RF_HFE", "peak_torque_RF_KFE",
+    "peak_torque_LH_HAA", "peak_torque_LH_HFE", "peak_torque_LH_KFE",
+    "peak_torque_RH_HAA", "peak_torque_RH_HFE", "peak_torque_RH_KFE",
 };
+/// Index of the first per-joint peak torque in kMetricNames.
+inline constexpr int kPeakTorqueJointMetric = 9;
 inline constexpr int kNumMetrics = static_cast<int>(kMetricNames.size());
 
 /// History ring length (physics steps): the largest history delay is kMaxHistory - 1 steps.

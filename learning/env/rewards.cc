@@ -1,5 +1,7 @@
 #include "learning/env/rewards.h"
 
+#include <algorithm>
+
 #include <cmath>
 #include <limits>
 
@@ -29,12 +31,13 @@ double WeightedReward(const RewardConfig& c, const RewardTerms& t, double dt_pol
                      c.ang_vel_xy * t.ang_vel_xy + c.target_acceleration * t.target_acceleration +
                      c.torque * t.torque + c.joint_speed_limit * t.joint_speed_limit +
                      c.foot_slip * t.foot_slip;
-  return dt_policy * sum;
+  return dt_policy * (c.only_positive ? std::max(sum, 0.0) : sum);
 }
 
 void EpisodeAccumulator::AddPhysicsStep(const engine::VecJ& tau, double dt) {
   torque_sq_dt += tau.squaredNorm() * dt;
-  peak_torque = std::max(peak_torque, tau.cwiseAbs().maxCoeff());
+  peak_torque_joint = peak_torque_joint.cwiseMax(tau.cwiseAbs());
+  peak_torque = peak_torque_joint.maxCoeff();
 }
 
 void EpisodeAccumulator::AddPolicyStep(double horizontal_displacement, double tracking_error,

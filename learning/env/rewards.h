@@ -1,7 +1,8 @@
 // Reward terms of the locomotion task (paper Sec. II-C3) and the per-episode metrics, as pure
 // functions of the quantities they use, so tests can check them against hand computations.
 //
-//   r_t = dt_policy * sum_i w_i term_i      (weights w_i in RewardConfig, signs included)
+//   r_t = dt_policy * sum_i w_i term_i      (weights w_i in RewardConfig, signs included;
+//                                            max(., 0) with rewards.only_positive)
 //   tracking_lin_vel    exp(-|c_xy - v_B_xy|^2 / sigma_lin)
 //   tracking_yaw_rate   exp(-(c_yaw - w_B_z)^2 / sigma_yaw)
 //   lin_vel_z           v_B_z^2
@@ -52,7 +53,7 @@ struct RewardTerms {
 /// The terms of one policy step (sigma_lin, sigma_yaw, soft_speed_limit from `config`).
 RewardTerms ComputeRewardTerms(const RewardConfig& config, const RewardInputs& in);
 
-/// r_t = dt_policy * sum_i w_i term_i.
+/// r_t = dt_policy * sum_i w_i term_i, clipped at 0 from below if config.only_positive.
 double WeightedReward(const RewardConfig& config, const RewardTerms& terms, double dt_policy);
 
 /// Accumulates one episode's metrics. Plain data: it is part of the environment's saved state.
@@ -61,6 +62,7 @@ struct EpisodeAccumulator {
   double distance = 0.0;      ///< horizontal path length (m).
   double tracking_error_sum = 0.0;
   double peak_torque = 0.0;  ///< N m.
+  engine::VecJ peak_torque_joint = engine::VecJ::Zero();  ///< per joint (N m).
   double reward_sum = 0.0;   ///< undiscounted return.
   int policy_steps = 0;
 

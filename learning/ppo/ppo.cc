@@ -33,6 +33,7 @@ void PpoConfig::Validate() const {
   Require(lr_factor > 1.0f, "lr_factor", lr_factor, "must be > 1");
   Require(min_lr > 0.0f && min_lr <= max_lr, "min_lr", min_lr, "must be in (0, max_lr]");
   Require(max_grad_norm > 0.0f, "max_grad_norm", max_grad_norm, "must be > 0");
+  Require(max_action_std >= 0.0f, "max_action_std", max_action_std, "must be >= 0 (0: unbounded)");
 }
 
 void PpoBatch::Gather(const RolloutStorage& s, const int* index, int B) {
@@ -144,6 +145,10 @@ PpoUpdateStats PpoUpdate(const PpoConfig& c, const RolloutStorage& storage, Acto
       if (c.adaptive_lr) *lr = AdaptLearningRate(c, terms.kl, *lr);
       stats.grad_norm += nn::ClipGradNorm(c.max_grad_norm, &ws->grad);
       nn::AdamStep(c.adam, *lr, ws->grad, adam, &ac->theta);
+      if (c.max_action_std > 0.0f) {
+        auto log_std = ac->theta.segment(ac->log_std_offset, ac->config.action_dim);
+        log_std = log_std.cwiseMin(std::log(c.max_action_std));
+      }
       stats.surrogate += terms.surrogate;
       stats.value += terms.value;
       stats.entropy += terms.entropy;

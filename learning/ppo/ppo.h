@@ -14,7 +14,7 @@
 
 namespace springbok::ppo {
 
-/// PPO hyperparameters; every default is rsl_rl 1.0.2's / legged_gym's.
+/// PPO hyperparameters; every default is rsl_rl 1.0.2's / legged_gym's (max_action_std: off).
 struct PpoConfig {
   float gamma = 0.99f;      ///< discount.
   float lambda = 0.95f;     ///< GAE lambda.
@@ -31,6 +31,11 @@ struct PpoConfig {
   float min_lr = 1e-5f;
   float max_lr = 1e-2f;
   float max_grad_norm = 1.0f;  ///< global L2 norm of the gradient after clipping.
+  /// > 0: after every Adam step, each action's sigma is capped at this (projected gradient; not
+  /// in rsl_rl). An action whose effect saturates (e.g. an FTG frequency clamped at its limits)
+  /// gives the surrogate no gradient on its sigma, and the entropy bonus alone then grows it
+  /// without bound. 0 = unbounded (rsl_rl).
+  float max_action_std = 0.0f;
   nn::AdamConfig adam;
 
   /// Throws std::invalid_argument naming the key and value of the first bad entry.

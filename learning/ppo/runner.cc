@@ -8,6 +8,7 @@
 
 #include "learning/nn/gaussian.h"
 #include "learning/ppo/checkpoint.h"
+#include "learning/ppo/policy_file.h"
 
 namespace springbok::ppo {
 namespace {
@@ -92,6 +93,32 @@ Runner::Runner(VecEnv* env, const ActorCriticConfig& ac_config, const PpoConfig&
   Observe();
 }
 
+void Runner::InitializePolicy(const ActorCritic& policy) {
+  const ActorCriticConfig &a = ac_.config, &b = policy.config;
+  auto check = [](const char* key, const std::vector<int>& want, const std::vector<int>& got) {
+    if (want != got) {
+      throw std::invalid_argument(std::string("initial policy: actor_critic.") + key + " is " +
+                                  FormatWidths(got) + " but " + FormatWidths(want) +
+                                  " in this run's configuration");
+    }
+  };
+  check("[obs_dim, privileged_dim, action_dim, latent_dim, activation, normalize_observations]",
+        {a.obs_dim, a.privileged_dim, a.action_dim, a.latent_dim, static_cast<int>(a.activation),
+         a.normalize_observations ? 1 : 0},
+        {b.obs_dim, b.privileged_dim, b.action_dim, b.latent_dim, static_cast<int>(b.activation),
+         b.normalize_observations ? 1 : 0});
+  check("encoder_hidden", a.encoder_hidden, b.encoder_hidden);
+  check("actor_hidden", a.actor_hidden, b.actor_hidden);
+  check("critic_hidden", a.critic_hidden, b.critic_hidden);
+  ac_.theta = policy.theta;
+  ac_.obs_normalizer = policy.obs_normalizer;
+  ac_.privileged_normalizer = policy.privileged_normalizer;
+  if (ac_.config.normalize_observations) {  // the current observations, with the new statistics
+    ac_.obs_normalizer.Apply(env_out_.obs, obs_);
+    ac_.privileged_normalizer.Apply(env_out_.privileged, privileged_);
+  }
+}
+
 void Runner::Observe() {
   if (ac_.config.normalize_observations) {
     ac_.obs_normalizer.Update(env_out_.obs);
@@ -158,11 +185,13 @@ void Runner::Collect(std::vector<double>* metric_sums, std::vector<int>* metric_
   NormalizeAdvantages(&storage_);
 }
 
-void Runner::Learn(int num_iterations) {
+int Runner::Learn(int num_iterations, const std::atomic<bool>* stop) {
   using Clock = std::chrono::steady_clock;
   const auto start = Clock::now();
   const int M = static_cast<int>(spec_.metric_names.size());
+  int done = 0;
   for (int k = 0; k < num_iterations; ++k) {
+    if (stop != nullptr && stop->load()) break;
     const auto t0 = Clock::now();
     std::vector<double> metric_sums(M, 0.0);
     std::vector<int> metric_counts(M, 0);
@@ -189,15 +218,22 @@ void Runner::Learn(int num_iterations) {
     }
     WriteLog(log, num_iterations - k - 1);
     history_.push_back(log);
+    ++done;
     if (!config_.log_dir.empty() && config_.save_interval > 0 &&
         iteration_ % config_.save_interval == 0) {
-      SaveCheckpoint(config_.log_dir + "/model_" + std::to_string(iteration_) + ".ckpt");
+      SaveRunFiles();
     }
   }
-  if (!config_.log_dir.empty() && num_iterations > 0 &&
+  if (!config_.log_dir.empty() && done > 0 &&
       (config_.save_interval == 0 || iteration_ % config_.save_interval != 0)) {
-    SaveCheckpoint(config_.log_dir + "/model_" + std::to_string(iteration_) + ".ckpt");
+    SaveRunFiles();
   }
+  return done;
+}
+
+void Runner::SaveRunFiles() const {
+  SaveCheckpoint(config_.log_dir + "/model_" + std::to_string(iteration_) + ".ckpt");
+  SavePolicy(ac_, config_.log_dir + "/policy.bin", config_.policy_metadata);
 }
 
 void Runner::WriteLog(const IterationLog& log, int remaining) {
@@ -241,11 +277,7 @@ void Runner::SaveCheckpoint(const std::string& path) const {
   CheckpointWriter w;
   const ActorCriticConfig& c = ac_.config;
   w.Bytes(kCheckpointKind);
-  w.Ints({c.obs_dim, c.privileged_dim, c.action_dim, c.latent_dim, static_cast<int>(c.activation),
-          c.normalize_observations ? 1 : 0});
-  w.Ints(c.encoder_hidden);
-  w.Ints(c.actor_hidden);
-  w.Ints(c.critic_hidden);
+  WriteArchitecture(c, &w);
   w.Ints({spec_.num_envs, config_.num_steps_per_env});
   w.I64(iteration_);
   w.I64(total_steps_);
@@ -254,11 +286,7 @@ void Runner::SaveCheckpoint(const std::string& path) const {
   w.Floats(adam_.m.data(), adam_.m.size());
   w.Floats(adam_.v.data(), adam_.v.size());
   w.I64(adam_.step);
-  for (const RunningNormalizer* n : {&ac_.obs_normalizer, &ac_.privileged_normalizer}) {
-    w.Doubles(n->mean.data(), n->mean.size());
-    w.Doubles(n->var.data(), n->var.size());
-    w.F64(n->count);
-  }
+  WriteNormalizers(ac_, &w);
   w.Rng(rng_);
   w.Floats(obs_.data(), obs_.size());
   w.Floats(privileged_.data(), privileged_.size());
@@ -307,11 +335,7 @@ void Runner::LoadCheckpoint(const std::string& path) {
   r.Floats("adam.m", adam.m.data(), adam.m.size());
   r.Floats("adam.v", adam.v.data(), adam.v.size());
   adam.step = r.I64("adam.step");
-  for (RunningNormalizer* n : {&ac.obs_normalizer, &ac.privileged_normalizer}) {
-    r.Doubles("normalizer.mean", n->mean.data(), n->mean.size());
-    r.Doubles("normalizer.var", n->var.data(), n->var.size());
-    n->count = r.F64("normalizer.count");
-  }
+  ReadNormalizers(&r, &ac);
   std::mt19937_64 rng;
   r.Rng("rng", &rng);
   nn::Matrix obs = obs_, privileged = privileged_;

@@ -5,6 +5,8 @@
 //   for t in 0..T-1:  mu, V = policy(o_t, o_priv_t); a_t ~ N(mu, sigma); store;
 //                     r_t, d_t, o_{t+1} = env.Step(a_t); bootstrap time-outs; normalise o_{t+1}
 //   GAE with V(o_T); normalised advantages; PpoUpdate (ppo.h)
+// With a log_dir, every checkpoint "model_<it>.ckpt" comes with "policy.bin", the latest policy
+// alone (policy_file.h).
 //
 // All randomness of the learner (initial weights, action noise, minibatch permutations) comes
 // from RunnerConfig::seed; the environment gets the same seed in Reset(). Checkpoints hold the
@@ -13,6 +15,7 @@
 // bit for bit like an uninterrupted one.
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <cstdint>
 #include <deque>
@@ -35,6 +38,8 @@ struct RunnerConfig {
   int save_interval = 50;      ///< checkpoint every this many iterations (0 = only at the end).
   bool print_progress = true;  ///< one console line per iteration.
   int episode_window = 100;    ///< episodes averaged for mean reward and episode length.
+  /// Text stored in "<log_dir>/policy.bin" (policy_file.h), written with every checkpoint.
+  std::string policy_metadata;
 
   /// Throws std::invalid_argument naming the key and value of the first bad entry.
   void Validate() const;
@@ -63,8 +68,10 @@ class Runner {
   Runner(VecEnv* env, const ActorCriticConfig& ac_config, const PpoConfig& ppo_config,
          const RunnerConfig& config);
 
-  /// Runs num_iterations more iterations.
-  void Learn(int num_iterations);
+  /// Runs num_iterations more iterations. If `stop` becomes true (e.g. from a SIGINT handler),
+  /// returns after the current iteration; either way a checkpoint is written at the end (with a
+  /// log_dir). Returns the number of iterations run.
+  int Learn(int num_iterations, const std::atomic<bool>* stop = nullptr);
 
   /// Writes the complete state (see above) atomically to `path`.
   void SaveCheckpoint(const std::string& path) const;
@@ -72,6 +79,11 @@ class Runner {
   /// (checkpoint.h, or a configuration mismatch naming the key) throws and leaves this runner and
   /// the environment unchanged.
   void LoadCheckpoint(const std::string& path);
+
+  /// Starts from another policy's weights, log std and normalisers (e.g. a flat-ground teacher
+  /// to fine-tune on rough terrain); Adam moments stay at zero. Throws std::invalid_argument if
+  /// its architecture differs from this runner's, naming the field.
+  void InitializePolicy(const ActorCritic& policy);
 
   const ActorCritic& policy() const { return ac_; }
   const nn::AdamState& adam() const { return adam_; }
@@ -83,6 +95,7 @@ class Runner {
   void Observe();
   void Collect(std::vector<double>* metric_sums, std::vector<int>* metric_counts);
   void WriteLog(const IterationLog& log, int remaining);
+  void SaveRunFiles() const;  // model_<it>.ckpt and policy.bin
 
   VecEnv* env_;
   VecEnvSpec spec_;

@@ -10,6 +10,7 @@ springbok_add_test(rollout_storage_test rollout_storage_test.cc springbok_ppo)
 springbok_add_test(ppo_test ppo_test.cc springbok_ppo)
 springbok_add_test(checkpoint_test checkpoint_test.cc springbok_ppo)
 springbok_add_test(runner_test runner_test.cc springbok_ppo)
+springbok_add_test(policy_file_test policy_file_test.cc springbok_ppo)
 # Known-answer and sanity learning tasks (the tasks live in the test headers).
 springbok_add_test(lqr_test lqr_test.cc springbok_ppo)
 springbok_add_test(pendulum_test pendulum_test.cc springbok_ppo)

@@ -221,5 +221,33 @@ TEST(PpoTest, UpdateIsBitwiseIdenticalForOneAndTwoThreads) {
   EXPECT_NE(theta1, ac0.theta);
 }
 
+// With zero advantages the surrogate gives log_std no gradient and the entropy bonus alone grows
+// every sigma; max_action_std caps them (the FTG frequency actions' failure in training).
+TEST(PpoTest, MaxActionStdCapsSigmaAgainstTheEntropyBonus) {
+  std::mt19937_64 rng(3);
+  const ActorCritic ac0 = MakeActorCritic(SmallConfig(), 3);
+  RolloutStorage storage = RandomStorage(8, 64, ac0, &rng);
+  storage.advantages.setZero();
+  auto run = [&](float cap) {
+    PpoConfig pc;
+    pc.entropy_coef = 1.0f;
+    pc.adaptive_lr = false;
+    pc.learning_rate = 0.05f;
+    pc.max_action_std = cap;
+    ActorCritic ac = ac0;
+    nn::AdamState adam;
+    adam.Reset(ac.num_params);
+    float lr = pc.learning_rate;
+    std::mt19937_64 r(5);
+    PpoWorkspace ws;
+    for (int k = 0; k < 3; ++k) PpoUpdate(pc, storage, &ac, &adam, &lr, &r, &ws);
+    return nn::Vector(ac.log_std().array().exp());
+  };
+  const nn::Vector free = run(0.0f), capped = run(1.2f);
+  EXPECT_GT(free.minCoeff(), 1.5f) << "the entropy bonus grows sigma from 1";
+  EXPECT_LE(capped.maxCoeff(), 1.2f + 1e-6f);
+  EXPECT_GE(capped.minCoeff(), 1.2f - 1e-6f);
+}
+
 }  // namespace
 }  // namespace springbok::ppo

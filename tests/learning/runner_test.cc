@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
 
+#include <atomic>
 #include <filesystem>
 #include <fstream>
 
@@ -110,6 +111,65 @@ TEST(RunnerTest, SameWeightsForOneAndTwoThreads) {
   EXPECT_EQ(t1, t2);
   std::printf("threads: |theta_1 - theta_2|_max = %g over %ld weights\n",
               (t1 - t2).cwiseAbs().maxCoeff(), static_cast<long>(t1.size()));
+}
+
+// The stop flag (set by `springbok train`'s Ctrl-C handler) ends Learn() after the iteration in
+// which it was raised, with a checkpoint of that iteration.
+class StopAfterSteps final : public VecEnv {
+ public:
+  StopAfterSteps(VecEnv* inner, int steps, std::atomic<bool>* stop)
+      : inner_(inner), steps_(steps), stop_(stop) {}
+  const VecEnvSpec& spec() const override { return inner_->spec(); }
+  void Reset(std::uint64_t seed, VecEnvOutput* out) override { inner_->Reset(seed, out); }
+  void Step(const nn::Matrix& a, VecEnvOutput* out) override {
+    inner_->Step(a, out);
+    if (--steps_ == 0) stop_->store(true);
+  }
+  void SaveState(std::string* b) const override { inner_->SaveState(b); }
+  void LoadState(const std::string& b) override { inner_->LoadState(b); }
+
+ private:
+  VecEnv* inner_;
+  int steps_;
+  std::atomic<bool>* stop_;
+};
+
+TEST(RunnerTest, StopFlagEndsAfterTheCurrentIterationWithACheckpoint) {
+  const std::string dir = TempDir("stop");
+  DoubleIntegratorEnv inner(8, DoubleIntegratorParams{});
+  std::atomic<bool> stop{false};
+  StopAfterSteps env(&inner, 25 + 10, &stop);  // raised in iteration 2 of 25 steps each
+  RunnerConfig rc = QuietConfig(25);
+  rc.log_dir = dir;
+  rc.save_interval = 100;
+  Runner r(&env, SmallConfig(), PpoConfig{}, rc);
+  EXPECT_EQ(r.Learn(10, &stop), 2);
+  EXPECT_EQ(r.iteration(), 2);
+  EXPECT_TRUE(fs::exists(dir + "/model_2.ckpt"));
+  EXPECT_TRUE(fs::exists(dir + "/policy.bin"));
+  EXPECT_EQ(r.Learn(10, &stop), 0) << "a raised flag stops before any iteration";
+}
+
+TEST(RunnerTest, InitializePolicyCopiesWeightsAndChecksTheArchitecture) {
+  DoubleIntegratorEnv env_a(8, DoubleIntegratorParams{});
+  Runner a(&env_a, SmallConfig(), PpoConfig{}, QuietConfig(10));
+  a.Learn(2);
+  DoubleIntegratorEnv env_b(8, DoubleIntegratorParams{});
+  RunnerConfig other = QuietConfig(10);
+  other.seed = 77;
+  Runner b(&env_b, SmallConfig(), PpoConfig{}, other);
+  ASSERT_NE(a.policy().theta, b.policy().theta);
+  b.InitializePolicy(a.policy());
+  EXPECT_EQ(a.policy().theta, b.policy().theta);
+  EXPECT_EQ(a.policy().obs_normalizer.mean, b.policy().obs_normalizer.mean);
+  EXPECT_EQ(b.iteration(), 0);
+  b.Learn(1);  // and trains on from there
+  EXPECT_NE(a.policy().theta, b.policy().theta);
+  ActorCriticConfig wider = SmallConfig();
+  wider.actor_hidden = {32, 16};
+  DoubleIntegratorEnv env_c(8, DoubleIntegratorParams{});
+  Runner c(&env_c, wider, PpoConfig{}, QuietConfig(10));
+  EXPECT_THROW(c.InitializePolicy(a.policy()), std::invalid_argument);
 }
 
 TEST(RunnerTest, WritesCsvCheckpointsAndProgress) {

@@ -101,6 +101,18 @@ TEST(CurriculumTest, InitialTilesCycleColumnsAndStayLow) {
   EXPECT_EQ(rows.size(), 2u);
 }
 
+TEST(CurriculumTest, MinInitRowPinsTheStartRow) {
+  CurriculumParams p = SmallParams();
+  p.min_init_row = 2;
+  p.max_init_row = 9;  // clamped to the top row, 2
+  const Curriculum cur(p);
+  for (int env = 0; env < 20; ++env) EXPECT_EQ(cur.InitialTile(env).row, 2);
+  p.min_init_row = 3;  // above the clamped maximum
+  EXPECT_THROW(Curriculum{p}, std::invalid_argument);
+  p.min_init_row = -1;
+  EXPECT_THROW(Curriculum{p}, std::invalid_argument);
+}
+
 TEST(CurriculumTest, SameSeedSameWorld) {
   const Curriculum a(SmallParams()), b(SmallParams());
   EXPECT_TRUE(std::equal(a.world().heights().begin(), a.world().heights().end(),

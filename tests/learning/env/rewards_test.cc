@@ -42,7 +42,14 @@ TEST(RewardsTest, TermsEqualHandComputedValues) {
   const double by_hand =
       0.02 * (1.0 * std::exp(-2.0) + 0.5 * std::exp(-1.0) - 2.0 * 0.01 - 0.05 * 0.05 - 0.01 * 0.12 -
               1e-5 * 1234.5 - 1.0 * 1.5 - 0.1 * 0.14);
+  ASSERT_LT(by_hand, 0.0);
+  EXPECT_EQ(WeightedReward(c, t, 0.02), 0.0);  // only_positive by default
+  c.only_positive = false;
   EXPECT_NEAR(WeightedReward(c, t, 0.02), by_hand, 1e-15);
+  in.qd.setZero();  // no speed penalty: a positive sum passes unclipped
+  c.only_positive = true;
+  const RewardTerms t2 = ComputeRewardTerms(c, in);
+  EXPECT_NEAR(WeightedReward(c, t2, 0.02), by_hand + 0.02 * 1.5, 1e-15);
 }
 
 // CoTr of a constructed trajectory: constant torques of 10 N m on all 12 joints for 2 s of 5 ms
@@ -59,6 +66,7 @@ TEST(RewardsTest, CostOfTorqueOfConstructedTrajectory) {
   EXPECT_NEAR(acc.distance, 1.5, 1e-12);
   EXPECT_NEAR(acc.CostOfTorque(50.0), 2400.0 / (50.0 * 9.81 * 1.5), 1e-12);
   EXPECT_EQ(acc.peak_torque, 10.0);
+  EXPECT_EQ(acc.peak_torque_joint, VecJ::Constant(10.0));
   EXPECT_NEAR(acc.MeanTrackingError(), 0.2 + 0.002 * 49.5, 1e-12);
   EXPECT_NEAR(acc.reward_sum, -10.0, 1e-12);
 }
@@ -77,6 +85,7 @@ TEST(RewardsTest, EnvironmentMetricsMatchTrajectory) {
   env.Reset(12, &out);
   nn::Matrix act = nn::Matrix::Zero(1, kActionDim);
   double tau_sq_dt = 0.0, distance = 0.0;
+  VecJ peak = VecJ::Zero();
   Eigen::Vector3d p = env.data(0).q.head<3>();
   VecJ prev1 = env.data(0).q_target, prev2 = prev1;
   for (int t = 0; t < 150; ++t) {
@@ -99,7 +108,7 @@ TEST(RewardsTest, EnvironmentMetricsMatchTrajectory) {
     }
     double over = 0.0;
     for (int j = 0; j < 12; ++j) over += std::max(std::abs(d.v[6 + j]) - 0.9 * 7.5, 0.0);
-    const double r =
+    const double r_sum =
         c.policy_dt() *
         (w.tracking_lin_vel *
              std::exp(-(std::pow(s.command.x() - v.x(), 2) + std::pow(s.command.y() - v.y(), 2)) /
@@ -108,6 +117,8 @@ TEST(RewardsTest, EnvironmentMetricsMatchTrajectory) {
          w.lin_vel_z * v.z() * v.z() + w.ang_vel_xy * (om.x() * om.x() + om.y() * om.y()) +
          w.target_acceleration * (d.q_target - 2 * prev1 + prev2).squaredNorm() +
          w.torque * d.tau_motor.squaredNorm() + w.joint_speed_limit * over + w.foot_slip * slip);
+    const double r = w.only_positive ? std::max(r_sum, 0.0) : r_sum;
+    peak = peak.cwiseMax(d.tau_motor.cwiseAbs());
     EXPECT_NEAR(out.rewards[0], r, 1e-6 + 1e-6 * std::abs(r)) << "step " << t;
     prev2 = prev1;
     prev1 = d.q_target;
@@ -116,6 +127,8 @@ TEST(RewardsTest, EnvironmentMetricsMatchTrajectory) {
   EXPECT_NEAR(m.torque_sq_dt, tau_sq_dt, 1e-9 * tau_sq_dt);
   EXPECT_NEAR(m.distance, distance, 1e-12);
   EXPECT_GT(distance, 0.0);
+  EXPECT_EQ(m.peak_torque_joint, peak);
+  EXPECT_EQ(m.peak_torque, peak.maxCoeff());
   EXPECT_NEAR(m.CostOfTorque(env.model(0).TotalMass()),
               tau_sq_dt / (env.model(0).TotalMass() * 9.81 * distance), 1e-9);
 }

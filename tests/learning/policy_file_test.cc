@@ -1,0 +1,131 @@
+// The policy file (learning/ppo/policy_file.h): round trip, reading the policy out of a runner
+// checkpoint, and clear errors for missing, corrupt and foreign files.
+#include "learning/ppo/policy_file.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include "learning/ppo/checkpoint.h"
+#include "learning/ppo/runner.h"
+#include "tests/learning/double_integrator.h"
+
+namespace springbok::ppo {
+namespace {
+
+namespace fs = std::filesystem;
+
+ActorCriticConfig SmallConfig() {
+  ActorCriticConfig c;
+  c.obs_dim = 2;
+  c.privileged_dim = 2;
+  c.action_dim = 1;
+  c.latent_dim = 2;
+  c.encoder_hidden = {8};
+  c.actor_hidden = {16, 16};
+  c.critic_hidden = {16, 16};
+  c.activation = nn::Activation::kTanh;
+  c.init_noise_std = 0.5f;
+  return c;
+}
+
+std::string TempDir(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / "springbok_policy_file_test" / name;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir.string();
+}
+
+nn::Matrix RandomBatch(int rows, int cols, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<float> n;
+  nn::Matrix m(rows, cols);
+  for (int i = 0; i < m.size(); ++i) m.data()[i] = n(rng);
+  return m;
+}
+
+TEST(PolicyFileTest, RoundTripGivesTheSameActions) {
+  ActorCritic ac = MakeActorCritic(SmallConfig(), 3);
+  ac.obs_normalizer.Update(RandomBatch(50, 2, 1));
+  ac.privileged_normalizer.Update(RandomBatch(50, 2, 2));
+  const std::string path = TempDir("round_trip") + "/policy.bin";
+  SavePolicy(ac, path, "task: flat\n");
+  const LoadedPolicy loaded = LoadPolicy(path);
+  EXPECT_EQ(loaded.metadata, "task: flat\n");
+  EXPECT_EQ(loaded.iteration, -1);
+  EXPECT_EQ(loaded.policy.config.actor_hidden, ac.config.actor_hidden);
+  EXPECT_EQ(loaded.policy.config.activation, nn::Activation::kTanh);
+  EXPECT_EQ(loaded.policy.config.init_noise_std, 0.5f);
+  EXPECT_EQ(loaded.policy.theta, ac.theta);
+  EXPECT_EQ(loaded.policy.obs_normalizer.mean, ac.obs_normalizer.mean);
+  EXPECT_EQ(loaded.policy.privileged_normalizer.var, ac.privileged_normalizer.var);
+  const nn::Matrix obs = RandomBatch(7, 2, 4), priv = RandomBatch(7, 2, 5);
+  ActorCriticWorkspace w1, w2;
+  const nn::Matrix a1 = DeterministicAction(ac, obs, priv, &w1);
+  const nn::Matrix a2 = DeterministicAction(loaded.policy, obs, priv, &w2);
+  EXPECT_EQ(a1, a2);
+}
+
+TEST(PolicyFileTest, ReadsThePolicyOutOfARunnerCheckpoint) {
+  testing::DoubleIntegratorParams p;
+  testing::DoubleIntegratorEnv env(16, p);
+  RunnerConfig rc;
+  rc.num_steps_per_env = 8;
+  rc.print_progress = false;
+  rc.log_dir = TempDir("runner");
+  rc.policy_metadata = "meta";
+  ActorCriticConfig c = SmallConfig();
+  c.activation = nn::Activation::kElu;
+  Runner runner(&env, c, PpoConfig{}, rc);
+  runner.Learn(2);
+  const LoadedPolicy from_ckpt = LoadPolicy(rc.log_dir + "/model_2.ckpt");
+  EXPECT_EQ(from_ckpt.iteration, 2);
+  EXPECT_EQ(from_ckpt.policy.theta, runner.policy().theta);
+  EXPECT_EQ(from_ckpt.policy.obs_normalizer.mean, runner.policy().obs_normalizer.mean);
+  // The runner also wrote the policy alone, with its metadata.
+  const LoadedPolicy from_file = LoadPolicy(rc.log_dir + "/policy.bin");
+  EXPECT_EQ(from_file.policy.theta, runner.policy().theta);
+  EXPECT_EQ(from_file.metadata, "meta");
+}
+
+void ExpectLoadError(const std::string& path, const std::string& fragment) {
+  try {
+    LoadPolicy(path);
+    ADD_FAILURE() << "no error for " << path;
+  } catch (const std::runtime_error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find(path), std::string::npos) << what;
+    EXPECT_NE(what.find(fragment), std::string::npos) << what;
+  }
+}
+
+TEST(PolicyFileTest, BadFilesGiveErrorsNamingTheFile) {
+  const std::string dir = TempDir("bad");
+  ExpectLoadError(dir + "/missing.bin", "");
+  const ActorCritic ac = MakeActorCritic(SmallConfig(), 1);
+  const std::string good = dir + "/good.bin";
+  SavePolicy(ac, good);
+  std::string bytes;
+  {
+    std::ifstream in(good, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  const std::string corrupt = dir + "/corrupt.bin";
+  std::string flipped = bytes;
+  flipped[bytes.size() / 2] ^= 0x5a;
+  std::ofstream(corrupt, std::ios::binary) << flipped;
+  ExpectLoadError(corrupt, "checksum");
+  const std::string truncated = dir + "/truncated.bin";
+  std::ofstream(truncated, std::ios::binary) << bytes.substr(0, bytes.size() - 100);
+  ExpectLoadError(truncated, "");
+  const std::string foreign = dir + "/foreign.bin";
+  CheckpointWriter w;
+  w.Bytes("something.else");
+  WriteCheckpointFile(foreign, w.payload());
+  ExpectLoadError(foreign, "not a policy");
+}
+
+}  // namespace
+}  // namespace springbok::ppo

@@ -1,0 +1,217 @@
+// `springbok train` and `springbok eval` (tools/train_command.h, tools/eval_command.h): the
+// training configuration (keys, precedence, errors), a short run end to end with resume, and
+// evaluation of the shipped flat teacher as a regression guard on the learning stack.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "design/objective.h"
+#include "learning/env/config.h"
+#include "learning/ppo/policy_file.h"
+#include "tools/eval_command.h"
+#include "tools/train_command.h"
+
+namespace springbok::tools {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string TempDir(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / "springbok_train_eval_test" / name;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir.string();
+}
+
+std::string Slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+void ExpectConfigError(const std::string& yaml, const std::vector<std::string>& fragments) {
+  try {
+    ParseTrainConfig(yaml, "my.yaml", DefaultTrainConfig("flat"));
+    ADD_FAILURE() << "no error for: " << yaml;
+  } catch (const env::ConfigError& e) {
+    for (const auto& f : fragments) {
+      EXPECT_NE(std::string(e.what()).find(f), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(TrainConfigTest, NestedAndDottedKeysAndTaskPresets) {
+  const TrainConfig c = ParseTrainConfig(
+      "task: rough\n"
+      "num_envs: 64\n"
+      "rewards: {torque: -2.0e-5}\n"
+      "ppo: {learning_rate: 5.0e-4, num_mini_batches: 2}\n"
+      "policy.actor_hidden: [32, 16]\n"
+      "policy: {activation: tanh}\n"
+      "runner.num_steps_per_env: 12\n"
+      "train: {iterations: 7}\n",
+      "my.yaml", DefaultTrainConfig("flat"));
+  EXPECT_EQ(c.env.task, "rough");
+  EXPECT_EQ(c.env.curriculum.columns, env::TaskConfig("rough").curriculum.columns);
+  EXPECT_EQ(c.env.num_envs, 64);
+  EXPECT_EQ(c.env.rewards.torque, -2.0e-5);
+  EXPECT_EQ(c.ppo.learning_rate, 5.0e-4f);
+  EXPECT_EQ(c.ppo.num_mini_batches, 2);
+  EXPECT_EQ(c.policy.actor_hidden, (std::vector<int>{32, 16}));
+  EXPECT_EQ(c.policy.activation, nn::Activation::kTanh);
+  EXPECT_EQ(c.runner.num_steps_per_env, 12);
+  EXPECT_EQ(c.iterations, 7);
+  // Everything else keeps the training defaults.
+  EXPECT_EQ(c.ppo.gamma, DefaultTrainConfig("flat").ppo.gamma);
+  // The printed form reads back to the same configuration.
+  const TrainConfig back = ParseTrainConfig(ToYaml(c), "saved.yaml", DefaultTrainConfig("flat"));
+  EXPECT_EQ(ToYaml(back), ToYaml(c));
+}
+
+TEST(TrainConfigTest, BadInputNamesFileKeyAndValue) {
+  ExpectConfigError("ppo: {learning_rat: 1}\n", {"my.yaml", "ppo.learning_rat", "unknown key"});
+  ExpectConfigError("ppo.num_learning_epochs: many\n",
+                    {"my.yaml", "ppo.num_learning_epochs", "many", "integer"});
+  ExpectConfigError("train.iterations: 0\n", {"my.yaml", "train.iterations", "0"});
+  ExpectConfigError("policy.activation: relu6\n", {"my.yaml", "policy.activation", "relu6"});
+  ExpectConfigError("policy.actor_hidden: [64, -1]\n", {"my.yaml", "actor_hidden"});
+  ExpectConfigError("rewards.torqe: 1\n", {"my.yaml", "rewards.torqe"});
+  ExpectConfigError("task: swimming\n", {"my.yaml", "task", "swimming"});
+  ExpectConfigError("num_envs: [1, 2\n", {"my.yaml", "YAML"});
+}
+
+// A tiny configuration that trains in a second.
+std::string TinyConfig(const std::string& dir) {
+  const std::string path = dir + "/tiny.yaml";
+  std::ofstream(path) << "num_envs: 6\n"
+                         "threads: 1\n"
+                         "runner: {num_steps_per_env: 5, save_interval: 2}\n"
+                         "ppo.num_mini_batches: 2\n"
+                         "ppo.num_learning_epochs: 2\n"
+                         "policy: {encoder_hidden: [8], actor_hidden: [8], critic_hidden: [8]}\n"
+                         "train.iterations: 3\n";
+  return path;
+}
+
+TEST(TrainCommandTest, ShortRunWritesItsFilesAndResumesBitForBit) {
+  const std::string dir = TempDir("run");
+  TrainOptions o;
+  o.config_file = TinyConfig(dir);
+  o.quiet = true;
+  o.eval_episodes = 0;
+  // Uninterrupted: 3 iterations.
+  o.out = dir + "/straight";
+  ASSERT_EQ(RunTrain(o), 0);
+  for (const char* f :
+       {"config.yaml", "progress.csv", "model_2.ckpt", "model_3.ckpt", "policy.bin"}) {
+    EXPECT_TRUE(fs::exists(o.out + "/" + f)) << f;
+  }
+  // Interrupted after 2, then resumed to 3.
+  TrainOptions first = o;
+  first.out = dir + "/resumed";
+  first.iterations = 2;
+  ASSERT_EQ(RunTrain(first), 0);
+  // Starting again in a used directory without --resume is refused and changes nothing.
+  const std::string before = Slurp(first.out + "/policy.bin");
+  EXPECT_THROW(RunTrain(first), std::invalid_argument);
+  EXPECT_EQ(Slurp(first.out + "/policy.bin"), before);
+  TrainOptions resume;
+  resume.out = first.out;
+  resume.resume = true;
+  resume.iterations = 3;
+  resume.quiet = true;
+  resume.eval_episodes = 2;
+  ASSERT_EQ(RunTrain(resume), 0);
+  const ppo::LoadedPolicy a = ppo::LoadPolicy(o.out + "/policy.bin");
+  const ppo::LoadedPolicy b = ppo::LoadPolicy(first.out + "/policy.bin");
+  EXPECT_EQ(a.policy.theta, b.policy.theta) << "resumed run differs from the uninterrupted one";
+  // The closing evaluation (2 episodes per design) ran only after the resumed run.
+  EXPECT_FALSE(fs::exists(o.out + "/eval_summary.csv"));
+  EXPECT_TRUE(fs::exists(first.out + "/eval_summary.csv"));
+  // The progress log has one row per iteration across the resume (plus the header).
+  std::ifstream csv(first.out + "/progress.csv");
+  int lines = 0;
+  for (std::string line; std::getline(csv, line);) ++lines;
+  EXPECT_EQ(lines, 4);
+  // A resume without a run, or with a config file, is refused.
+  TrainOptions nothing = resume;
+  nothing.out = dir + "/nothing";
+  EXPECT_THROW(RunTrain(nothing), std::invalid_argument);
+  TrainOptions with_config = resume;
+  with_config.config_file = o.config_file;
+  EXPECT_THROW(RunTrain(with_config), std::invalid_argument);
+}
+
+TEST(EvalCommandTest, RejectsBadDesignsPoliciesAndCommands) {
+  const std::string dir = TempDir("eval_errors");
+  TrainOptions t;
+  t.config_file = TinyConfig(dir);
+  t.quiet = true;
+  t.out = dir + "/run";
+  t.iterations = 1;
+  t.eval_episodes = 0;
+  ASSERT_EQ(RunTrain(t), 0);
+  EvalOptions e;
+  e.policy = t.out + "/policy.bin";
+  e.episodes = 2;
+  e.episode_length = 0.2;
+  e.out = dir + "/eval";
+  e.designs = {"0.5,0.2,0.2,0"};  // a = 20 cm: outside the box
+  EXPECT_THROW(RunEval(e), std::invalid_argument);
+  EXPECT_FALSE(fs::exists(dir + "/eval_summary.csv"));
+  e.designs = {"0.5,0.05"};
+  EXPECT_THROW(RunEval(e), std::invalid_argument);
+  e.designs = {"0.5,0.05,0.05,zero"};
+  EXPECT_THROW(RunEval(e), std::invalid_argument);
+  e.designs = {"baseline"};
+  e.command = "1,0";
+  EXPECT_THROW(RunEval(e), std::invalid_argument);
+  e.command = "1,0,0";
+  EXPECT_EQ(RunEval(e), 0);
+  EXPECT_TRUE(fs::exists(dir + "/eval_summary.csv"));
+  EXPECT_TRUE(fs::exists(dir + "/eval_summary.json"));
+  EXPECT_TRUE(fs::exists(dir + "/eval_episodes.csv"));
+  e.policy = dir + "/eval_summary.csv";  // not a checkpoint
+  EXPECT_THROW(RunEval(e), std::runtime_error);
+}
+
+TEST(TrainCommandTest, ShippedEvaluatesTheShippedTeacher) {
+  const std::string dir = TempDir("shipped");
+  ASSERT_EQ(ShippedTeacher("flat"), SPRINGBOK_FLAT_TEACHER);
+  EXPECT_EQ(ShippedTeacher("stairs"), "");
+  TrainOptions o;
+  o.shipped = true;
+  o.eval_episodes = 2;
+  o.out = dir + "/run";
+  ::testing::internal::CaptureStdout();
+  ASSERT_EQ(RunTrain(o), 0);
+  const std::string printed = ::testing::internal::GetCapturedStdout();
+  EXPECT_NE(printed.find("flat_teacher.bin"), std::string::npos) << printed;
+  EXPECT_TRUE(fs::exists(o.out + "/eval_summary.json"));
+  EXPECT_FALSE(fs::exists(o.out + "/config.yaml")) << "nothing was trained";
+  o.task = "stairs";
+  EXPECT_THROW(RunTrain(o), std::invalid_argument);
+}
+
+// The shipped flat teacher walks: 1 m/s forward on flat ground with the rigid baseline, a few
+// episodes of 10 s (the regression guard: forward error below 0.2 m/s, no falls).
+TEST(ShippedTeacherTest, WalksForwardOnFlatGround) {
+  const ppo::LoadedPolicy teacher = ppo::LoadPolicy(SPRINGBOK_FLAT_TEACHER);
+  env::EnvConfig task =
+      ParseTrainConfig(teacher.metadata, "metadata", DefaultTrainConfig("flat")).env;
+  task.termination.episode_length_s = 10.0;
+  design::EvaluationConfig config;
+  config.episodes = 8;
+  config.command = {1.0, 0.0, 0.0};
+  const auto r = design::EvaluateDesigns(teacher.policy, task, {robots::CamDesign{}}, config);
+  ASSERT_EQ(r.size(), 1u);
+  EXPECT_EQ(r[0].Mean("fell"), 0.0);
+  EXPECT_LT(r[0].Mean("forward_error"), 0.2);
+  EXPECT_GT(r[0].Mean("forward_velocity"), 0.8);
+}
+
+}  // namespace
+}  // namespace springbok::tools

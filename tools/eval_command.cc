@@ -1,0 +1,297 @@
+#include "tools/eval_command.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include "design/objective.h"
+#include "learning/ppo/policy_file.h"
+#include "robots/anymal_c.h"
+#include "robots/cam_knee.h"
+#include "terrains/atomic_file.h"
+#include "terrains/random.h"
+#include "tools/train_command.h"
+
+namespace springbok::tools {
+namespace {
+
+std::vector<double> ParseNumbers(const std::string& text, const std::string& what) {
+  std::vector<double> v;
+  std::stringstream s(text);
+  std::string item;
+  while (std::getline(s, item, ',')) {
+    std::size_t used = 0;
+    double x = 0.0;
+    try {
+      x = std::stod(item, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    while (used < item.size() && std::isspace(static_cast<unsigned char>(item[used]))) ++used;
+    if (used == 0 || used != item.size() || !std::isfinite(x)) {
+      throw std::invalid_argument(what + ": '" + item + "' is not a number (in '" + text + "')");
+    }
+    v.push_back(x);
+  }
+  return v;
+}
+
+robots::CamDesign ParseDesign(const std::string& text, const env::EnvConfig& task,
+                              const std::string& where) {
+  if (text == "baseline" || text == "rigid") return robots::CamDesign{};
+  if (text == "first-principles" || text == "first_principles") {
+    const engine::Model model = robots::AnymalC();
+    return robots::FirstPrinciplesCamDesign(model, task.cam, model.q_stand);
+  }
+  const std::vector<double> v = ParseNumbers(text, where);
+  if (v.size() != 4) {
+    throw std::invalid_argument(where + ": '" + text +
+                                "' is not a design qbar,a,b,phi0 (4 numbers), baseline or "
+                                "first-principles");
+  }
+  return robots::CamDesign::FromVector(Eigen::Vector4d(v[0], v[1], v[2], v[3]));
+}
+
+// The task to evaluate on: the policy's training configuration, or another preset with the
+// training's policy interface (FTG, action scaling, rates, history delays) kept.
+env::EnvConfig EvaluationTask(const ppo::LoadedPolicy& loaded, const EvalOptions& o) {
+  env::EnvConfig trained;
+  bool have_trained = false;
+  if (!loaded.metadata.empty()) {
+    trained = ParseTrainConfig(loaded.metadata, o.policy + " (training configuration)",
+                               DefaultTrainConfig("flat"))
+                  .env;
+    have_trained = true;
+  }
+  env::EnvConfig c;
+  if (o.task.empty()) {
+    c = have_trained ? trained : env::TaskConfig("flat");
+  } else if (have_trained && o.task == trained.task) {
+    c = trained;
+  } else {
+    c = env::TaskConfig(o.task);
+    if (have_trained) {
+      c.physics_dt = trained.physics_dt;
+      c.substeps = trained.substeps;
+      c.ftg = trained.ftg;
+      c.action = trained.action;
+      c.history = trained.history;
+      c.cam = trained.cam;
+      c.design_bounds = trained.design_bounds;
+    }
+  }
+  if (!o.config_file.empty()) c = env::LoadEnvConfig(o.config_file, c);
+  if (o.episode_length > 0.0) c.termination.episode_length_s = o.episode_length;
+  env::ValidateEnvConfig(c, "command line");
+  return c;
+}
+
+std::vector<robots::CamDesign> CollectDesigns(const EvalOptions& o, const env::EnvConfig& task) {
+  std::vector<robots::CamDesign> designs;
+  for (const std::string& d : o.designs) designs.push_back(ParseDesign(d, task, "--design"));
+  if (!o.designs_file.empty()) {
+    std::ifstream in(o.designs_file);
+    if (!in) throw std::invalid_argument("--designs-file: cannot open '" + o.designs_file + "'");
+    std::string line;
+    int n = 0;
+    while (std::getline(in, line)) {
+      ++n;
+      const auto hash = line.find('#');
+      if (hash != std::string::npos) line.resize(hash);
+      line.erase(0, line.find_first_not_of(" \t\r"));
+      line.erase(line.find_last_not_of(" \t\r") + 1);
+      if (line.empty() || line.rfind("qbar", 0) == 0) continue;  // blank, comment or header
+      designs.push_back(ParseDesign(line, task, o.designs_file + ":" + std::to_string(n)));
+    }
+  }
+  // Uniform over the design box, rejected until feasible, from a seeded counter-based stream.
+  for (int k = 0, draw = 0; k < o.random_designs; ++k) {
+    for (int tries = 0;; ++tries) {
+      if (tries > 100000) throw std::runtime_error("--random-designs: no feasible design found");
+      Eigen::Vector4d x;
+      for (int i = 0; i < 4; ++i) {
+        const double u = terrains::ToUnitDouble(
+            terrains::HashKeys(static_cast<std::uint64_t>(o.seed), 0x44455349474eULL, draw++));
+        x[i] = task.design_bounds.lower[i] +
+               u * (task.design_bounds.upper[i] - task.design_bounds.lower[i]);
+      }
+      const robots::CamDesign d = robots::CamDesign::FromVector(x);
+      if (robots::IsFeasibleCamDesign(task.cam, d, task.design_bounds)) {
+        designs.push_back(d);
+        break;
+      }
+    }
+  }
+  if (designs.empty()) designs.push_back(robots::CamDesign{});  // the rigid baseline
+  return designs;
+}
+
+std::string Num(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.9g", x);
+  return buf;
+}
+
+std::string JsonNum(double x) { return std::isfinite(x) ? Num(x) : "null"; }
+
+void WriteOutputs(const std::string& prefix, const std::vector<design::DesignEvaluation>& results) {
+  const auto& names = design::EvaluationMetricNames();
+  {
+    const std::string path = prefix + "_episodes.csv";
+    std::ofstream f = terrains::OpenAtomic(path);
+    f << "design,qbar,a,b,phi0,episode";
+    for (const auto& n : names) f << ',' << n;
+    f << '\n';
+    for (std::size_t k = 0; k < results.size(); ++k) {
+      const auto& r = results[k];
+      for (std::size_t e = 0; e < r.episodes.size(); ++e) {
+        f << k << ',' << Num(r.design.q_bar) << ',' << Num(r.design.a) << ',' << Num(r.design.b)
+          << ',' << Num(r.design.phi0) << ',' << e;
+        for (double v : r.episodes[e]) f << ',' << Num(v);
+        f << '\n';
+      }
+    }
+    terrains::CommitAtomic(&f, path);
+  }
+  {
+    const std::string path = prefix + "_summary.csv";
+    std::ofstream f = terrains::OpenAtomic(path);
+    f << "design,qbar,a,b,phi0,episodes";
+    for (const auto& n : names) f << ',' << n << ',' << n << "_se";
+    f << '\n';
+    for (std::size_t k = 0; k < results.size(); ++k) {
+      const auto& r = results[k];
+      f << k << ',' << Num(r.design.q_bar) << ',' << Num(r.design.a) << ',' << Num(r.design.b)
+        << ',' << Num(r.design.phi0) << ',' << r.episodes.size();
+      for (std::size_t m = 0; m < names.size(); ++m) {
+        f << ',' << Num(r.mean[m]) << ',' << Num(r.std_error[m]);
+      }
+      f << '\n';
+    }
+    terrains::CommitAtomic(&f, path);
+  }
+  {
+    const std::string path = prefix + "_summary.json";
+    std::ofstream f = terrains::OpenAtomic(path);
+    f << "{\"designs\": [\n";
+    for (std::size_t k = 0; k < results.size(); ++k) {
+      const auto& r = results[k];
+      f << "  {\"design\": [" << Num(r.design.q_bar) << ", " << Num(r.design.a) << ", "
+        << Num(r.design.b) << ", " << Num(r.design.phi0) << "], \"episodes\": " << r.episodes.size()
+        << ", \"mean\": {";
+      for (std::size_t m = 0; m < names.size(); ++m) {
+        f << (m ? ", " : "") << '"' << names[m] << "\": " << JsonNum(r.mean[m]);
+      }
+      f << "}, \"std_error\": {";
+      for (std::size_t m = 0; m < names.size(); ++m) {
+        f << (m ? ", " : "") << '"' << names[m] << "\": " << JsonNum(r.std_error[m]);
+      }
+      f << "}}" << (k + 1 < results.size() ? "," : "") << '\n';
+    }
+    f << "]}\n";
+    terrains::CommitAtomic(&f, path);
+  }
+}
+
+}  // namespace
+
+CLI::App* AddEvalCommand(CLI::App& app, EvalOptions* o) {
+  CLI::App* cmd = app.add_subcommand("eval", "evaluate a trained policy on designs");
+  cmd->add_option("--policy", o->policy, "policy.bin or a model_<it>.ckpt of a run")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--task", o->task, "task preset (default: the policy's training task)");
+  cmd->add_option("--config", o->config_file, "YAML overrides of the task")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--design", o->designs,
+                  "qbar,a,b,phi0 (rad, m, m, rad), baseline or first-principles; repeatable");
+  cmd->add_option("--designs-file", o->designs_file, "file with one design per line")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--random-designs", o->random_designs, "add this many random feasible designs")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--episodes", o->episodes, "episodes per design")
+      ->check(CLI::Range(1, 1 << 20))
+      ->capture_default_str();
+  cmd->add_option("--command", o->command, "vx,vy,yaw (m/s, m/s, rad/s) or random")
+      ->capture_default_str();
+  cmd->add_option("--command-period", o->command_period,
+                  "with random commands: redraw period (s); 0 keeps the task's")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--episode-length", o->episode_length, "episode length (s); 0 keeps the task's")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--seed", o->seed, "environment seed")->capture_default_str();
+  cmd->add_option("--threads", o->threads, "threads (0: all)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--out", o->out, "output prefix")->capture_default_str();
+  cmd->add_flag("--skip-infeasible", o->skip_infeasible,
+                "list and skip designs outside the design space (e.g. a grid) instead of failing");
+  return cmd;
+}
+
+int RunEval(const EvalOptions& o) {
+  const ppo::LoadedPolicy loaded = ppo::LoadPolicy(o.policy);
+  const env::EnvConfig task = EvaluationTask(loaded, o);
+  std::vector<robots::CamDesign> designs = CollectDesigns(o, task);
+  if (o.skip_infeasible) {
+    std::vector<robots::CamDesign> feasible;
+    for (const robots::CamDesign& d : designs) {
+      try {
+        robots::CheckCamDesign(task.cam, d, task.design_bounds);
+        feasible.push_back(d);
+      } catch (const std::invalid_argument& e) {
+        std::printf("skipped [%g, %g, %g, %g]: %s\n", d.q_bar, d.a, d.b, d.phi0, e.what());
+      }
+    }
+    if (feasible.empty()) throw std::invalid_argument("--skip-infeasible: no feasible design left");
+    designs = std::move(feasible);
+  }
+  design::EvaluationConfig config;
+  config.episodes = o.episodes;
+  config.seed = static_cast<std::uint64_t>(o.seed);
+  config.threads = o.threads;
+  config.command_period = o.command_period;
+  if (o.command == "random") {
+    config.fixed_command = false;
+  } else {
+    const std::vector<double> c = ParseNumbers(o.command, "--command");
+    if (c.size() != 3) {
+      throw std::invalid_argument("--command: '" + o.command + "' is not vx,vy,yaw or random");
+    }
+    config.command = {c[0], c[1], c[2]};
+  }
+  design::CheckDesigns(task, designs);
+  std::printf("springbok eval: %s on task %s, %zu designs x %d episodes of %.3g s, command %s\n",
+              o.policy.c_str(), task.task.c_str(), designs.size(), o.episodes,
+              task.termination.episode_length_s, o.command.c_str());
+  std::printf("%4s %8s %8s %8s %8s | %9s %9s %8s %9s %8s %8s %8s %9s\n", "#", "qbar", "a", "b",
+              "phi0", "reward", "cotr", "track", "fwd_err", "v_x", "falls", "reached", "peak_tau");
+  const auto start = std::chrono::steady_clock::now();
+  const std::vector<design::DesignEvaluation> results = design::EvaluateDesigns(
+      loaded.policy, task, designs, config, [](int k, const design::DesignEvaluation& e) {
+        std::printf(
+            "%4d %8.4f %8.4f %8.4f %8.4f | %9.4g %9.4g %8.4f %9.4f %8.4f %8.3f %8.3f %9.1f\n", k,
+            e.design.q_bar, e.design.a, e.design.b, e.design.phi0, e.Mean("return"), e.Mean("cotr"),
+            e.Mean("tracking_error"), e.Mean("forward_error"), e.Mean("forward_velocity"),
+            e.Mean("fell"), e.Mean("reached"), e.Mean("peak_torque"));
+        std::fflush(stdout);
+      });
+  WriteOutputs(o.out, results);
+  double falls = 0.0, err = 0.0, track = 0.0;
+  for (const auto& r : results) {
+    falls += r.Mean("fell");
+    err += r.Mean("forward_error");
+    track += r.Mean("tracking_error");
+  }
+  const double n = static_cast<double>(results.size());
+  const double wall =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  std::printf(
+      "all designs: fall rate %.4f, forward error %.4f m/s, tracking error %.4f m/s; %.1f s; "
+      "wrote %s_episodes.csv, %s_summary.csv, %s_summary.json\n",
+      falls / n, err / n, track / n, wall, o.out.c_str(), o.out.c_str(), o.out.c_str());
+  return 0;
+}
+
+}  // namespace springbok::tools
