@@ -11,12 +11,14 @@
 
 #include <Eigen/Dense>
 #include <cmath>
+#include <filesystem>
 #include <random>
 #include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "learning/ppo/actor_critic.h"
 #include "learning/ppo/vec_env.h"
 
 namespace springbok::testing {
@@ -149,5 +151,26 @@ class DoubleIntegratorEnv : public ppo::VecEnv {
   std::vector<int> t_;
   std::vector<std::mt19937_64> rng_;
 };
+
+/// A small actor-critic sized for the double integrator (2 observations, 1 action).
+inline ppo::ActorCriticConfig SmallDoubleIntegratorPolicy() {
+  ppo::ActorCriticConfig c;
+  c.obs_dim = 2;
+  c.privileged_dim = 2;
+  c.action_dim = 1;
+  c.latent_dim = 2;
+  c.encoder_hidden = {8};
+  c.actor_hidden = {16, 16};
+  c.critic_hidden = {16, 16};
+  return c;
+}
+
+/// An empty directory <tmp>/<suite>/<name> (removed first if it exists).
+inline std::string FreshTempDir(const std::string& suite, const std::string& name) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / suite / name;
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir.string();
+}
 
 }  // namespace springbok::testing

@@ -15,27 +15,16 @@
 namespace springbok::ppo {
 namespace {
 
-namespace fs = std::filesystem;
-
+// Not the defaults, so that the round trip has to carry them.
 ActorCriticConfig SmallConfig() {
-  ActorCriticConfig c;
-  c.obs_dim = 2;
-  c.privileged_dim = 2;
-  c.action_dim = 1;
-  c.latent_dim = 2;
-  c.encoder_hidden = {8};
-  c.actor_hidden = {16, 16};
-  c.critic_hidden = {16, 16};
+  ActorCriticConfig c = testing::SmallDoubleIntegratorPolicy();
   c.activation = nn::Activation::kTanh;
   c.init_noise_std = 0.5f;
   return c;
 }
 
 std::string TempDir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / "springbok_policy_file_test" / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir.string();
+  return testing::FreshTempDir("springbok_policy_file_test", name);
 }
 
 nn::Matrix RandomBatch(int rows, int cols, std::uint64_t seed) {

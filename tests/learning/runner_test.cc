@@ -16,17 +16,7 @@ namespace fs = std::filesystem;
 using testing::DoubleIntegratorEnv;
 using testing::DoubleIntegratorParams;
 
-ActorCriticConfig SmallConfig() {
-  ActorCriticConfig c;
-  c.obs_dim = 2;
-  c.privileged_dim = 2;
-  c.action_dim = 1;
-  c.latent_dim = 2;
-  c.encoder_hidden = {8};
-  c.actor_hidden = {16, 16};
-  c.critic_hidden = {16, 16};
-  return c;
-}
+ActorCriticConfig SmallConfig() { return testing::SmallDoubleIntegratorPolicy(); }
 
 RunnerConfig QuietConfig(int steps) {
   RunnerConfig r;
@@ -37,10 +27,7 @@ RunnerConfig QuietConfig(int steps) {
 }
 
 std::string TempDir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / "springbok_runner_test" / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir.string();
+  return testing::FreshTempDir("springbok_runner_test", name);
 }
 
 void ExpectSameState(const Runner& a, const Runner& b) {
