@@ -3,37 +3,45 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 
 #include "engine/foot_collision.h"
 
 namespace springbok::engine {
 namespace {
 
-// Depth of a blocky column below the lowest terrain vertex (m): deeper than any body sinks.
-constexpr double kColumnDepth = 1.0;
-// Candidates closer than this merge into one (m).
+// ---- Boxes: the analytic path (file comment). ----
+
+// Candidates closer than this with normals within ~25 degrees merge into one (m; cosine).
 constexpr double kMergeDistance = 1e-3;
-// Slack of the point-on-piece test (m, and barycentric units for triangles).
-constexpr double kInsideTolerance = 1e-7;
-// A normal component below this counts as zero when picking a support feature.
-constexpr double kFeatureTolerance = 1e-9;
-
-// Walls of a column shared with a neighbour at least as high (bit set = internal).
-constexpr unsigned kWallPlusX = 1u, kWallMinusX = 2u, kWallPlusY = 4u, kWallMinusY = 8u;
-
-fcl_adapter::ShapeGeometry ToPlain(const CollisionShape& shape) {
-  fcl_adapter::ShapeGeometry g;
-  g.is_box = shape.type == CollisionShape::Type::kBox;
-  g.radius = shape.radius;
-  g.half_length = shape.half_length;
-  for (int k = 0; k < 3; ++k) g.half_extents[k] = shape.half_extents[k];
-  return g;
-}
-
-Vec3 ToVec3(const double v[3]) { return Vec3(v[0], v[1], v[2]); }
-void ToArray(const Vec3& v, double out[3]) {
-  for (int k = 0; k < 3; ++k) out[k] = v[k];
-}
+constexpr double kMergeNormalCos = 0.9;
+// Box points against the terrain are sampled along the box's edges no coarser than this fraction
+// of a cell or kMaxBoxSampleSpacing (m): between samples on one smooth patch the gap is smooth,
+// and the terrain's creases and edges in between are the terrain features of step 2.
+constexpr double kBoxSampleCells = 0.5;
+constexpr double kMaxBoxSampleSpacing = 0.05;
+// A box face is a contact face for a terrain feature when its inward normal points up (no
+// overhangs: the terrain cannot pull the robot down) and lies within kConeSlackAngle of the
+// feature's normal cone (a column's top edge: between up and its wall's outward normal, so both
+// the face lying on it and the face pushed against it qualify, not faces behind it).
+constexpr double kConeSlackAngle = 0.5235987755982988;  // 30 deg
+// A smooth cell edge is a ridge (a feature) where the slope across it drops by more than this.
+constexpr double kRidgeSlope = 1e-3;
+// A box point's contact normal n must have -n in the box's normal cone at the point (the point is
+// the box's extreme along -n) up to this much per axis (a sine, ~17 degrees); otherwise (a corner
+// inside a column next to its wall, whose shortest way out is sideways, away from the box) it is
+// not the box's contact: the column's top edge against the box's face is (step 2).
+constexpr double kBoxPointSlack = 0.3;
+// A box point within this of a face plane (m) is on that face.
+constexpr double kFaceTolerance = 1e-9;
+// Overlaps (m) within this of the least count as equal when choosing a contact face.
+constexpr double kOverlapTie = 1e-9;
+// Candidate contacts of one box kept before the reduction (the shallowest non-corner dropped).
+constexpr int kMaxBoxCandidates = 48;
+// Beyond the kMaxContactsPerShape chosen for their support polygon, a box keeps up to this many
+// more contacts whose normals differ from all chosen by more than ~25 degrees (a box wedged
+// between two stepping stones touches a top and walls).
+constexpr int kMaxExtraBoxContacts = 4;
 
 // World AABB [lo, hi] of a shape at pose X_WS (m).
 void WorldAabb(const CollisionShape& shape, const Transform& X_WS, Vec3* lo, Vec3* hi) {
@@ -57,194 +65,100 @@ double NeighbourEdgeHeight(const terrains::Heightfield& terrain, int i, int j, i
   return std::min(terrain.VertexHeight(i, ey), terrain.VertexHeight(i + 1, ey));
 }
 
-// Bit mask of the internal walls of blocky cell (i, j) with top `top`. Beyond the grid the
-// terrain continues the edge value, so walls on the grid border are internal.
-unsigned InternalWalls(const terrains::Heightfield& terrain, int i, int j, double top) {
-  unsigned walls = 0;
-  const int last_i = terrain.num_cells_x() - 1, last_j = terrain.num_cells_y() - 1;
-  if (i == last_i || NeighbourEdgeHeight(terrain, i + 1, j, 1, 0) >= top) walls |= kWallPlusX;
-  if (i == 0 || NeighbourEdgeHeight(terrain, i - 1, j, -1, 0) >= top) walls |= kWallMinusX;
-  if (j == last_j || NeighbourEdgeHeight(terrain, i, j + 1, 0, 1) >= top) walls |= kWallPlusY;
-  if (j == 0 || NeighbourEdgeHeight(terrain, i, j - 1, 0, -1) >= top) walls |= kWallMinusY;
-  return walls;
-}
+struct BoxCandidate {
+  Vec3 p_W;        // deepest robot point (m), in W
+  Vec3 n_W;        // unit normal from the terrain into the robot, in W
+  double depth;    // penetration along n_W (m), > 0 overlapping
+  bool is_vertex;  // a box corner (kept first when the buffer is full)
+};
 
-// Support value h_T(n) = max over the piece of n . x (m).
-double PieceSupport(const fcl_adapter::TerrainPiece& piece, const Vec3& n) {
-  if (!piece.is_box) {
-    return std::max({n.dot(ToVec3(piece.a)), n.dot(ToVec3(piece.b)), n.dot(ToVec3(piece.c))});
-  }
-  return n.dot(ToVec3(piece.center)) + n.cwiseAbs().dot(ToVec3(piece.half_extents));
-}
+struct BoxCandidates {
+  std::array<BoxCandidate, kMaxBoxCandidates> items;
+  int count = 0;
+};
 
-// Whether point q (on the piece's support plane) lies on the piece, up to kInsideTolerance.
-bool OnPiece(const fcl_adapter::TerrainPiece& piece, const Vec3& q) {
-  if (piece.is_box) {
-    return ((q - ToVec3(piece.center)).cwiseAbs() - ToVec3(piece.half_extents)).maxCoeff() <=
-           kInsideTolerance;
-  }
-  // Barycentric coordinates in the xy plane (terrain triangles are never vertical).
-  const double dx = piece.b[0] - piece.a[0], dy = piece.b[1] - piece.a[1];
-  const double ex = piece.c[0] - piece.a[0], ey = piece.c[1] - piece.a[1];
-  const double wx = q.x() - piece.a[0], wy = q.y() - piece.a[1];
-  const double den = dx * ey - dy * ex;
-  const double u = (wx * ey - wy * ex) / den;
-  const double v = (dx * wy - dy * wx) / den;
-  return u >= -kInsideTolerance && v >= -kInsideTolerance && u + v <= 1.0 + kInsideTolerance;
-}
-
-// Smallest value of n . x over the box (m).
-double BoxSupportMin(const CollisionShape& box, const Transform& X_WS, const Vec3& n) {
-  return n.dot(X_WS.p) - (X_WS.R.transpose() * n).cwiseAbs().dot(box.half_extents);
-}
-
-// The contact normal for a piece into *n: a triangle's upward face normal; for a column, the
-// separating axis of least overlap with the box among FCL's normal, the top and the four walls
-// (h_T(a) - min over the box of a . x; the least overlap is the penetration depth, or minus
-// the gap). Internal walls (shared with a column at least as high) and FCL normals pointing
-// through them or downwards are not contact normals: if one of them has the least overlap, the
-// box is near the column only through the solid terrain next to it, and there is no contact
-// (returns false); otherwise the least-overlap admissible axis wins.
-bool PieceNormal(const fcl_adapter::TerrainPiece& piece, unsigned walls, const Vec3& n_fcl,
-                 const CollisionShape& box, const Transform& X_WS, Vec3* n) {
-  if (!piece.is_box) {
-    *n = (ToVec3(piece.b) - ToVec3(piece.a)).cross(ToVec3(piece.c) - ToVec3(piece.a));
-    if (n->z() < 0.0) *n = -*n;
-    n->normalize();
-    return true;
-  }
-  const bool fcl_admissible = n_fcl.z() >= -kFeatureTolerance &&
-                              !((n_fcl.x() > kFeatureTolerance && (walls & kWallPlusX)) ||
-                                (n_fcl.x() < -kFeatureTolerance && (walls & kWallMinusX)) ||
-                                (n_fcl.y() > kFeatureTolerance && (walls & kWallPlusY)) ||
-                                (n_fcl.y() < -kFeatureTolerance && (walls & kWallMinusY)));
-  const std::array<Vec3, 6> axes = {n_fcl,          Vec3::UnitZ(), Vec3::UnitX(),
-                                    -Vec3::UnitX(), Vec3::UnitY(), -Vec3::UnitY()};
-  const std::array<bool, 6> admissible = {fcl_admissible,        true,
-                                          !(walls & kWallPlusX), !(walls & kWallMinusX),
-                                          !(walls & kWallPlusY), !(walls & kWallMinusY)};
-  double best_any = std::numeric_limits<double>::infinity();
-  double best_admissible = std::numeric_limits<double>::infinity();
-  bool least_is_admissible = false;
-  for (int k = 0; k < 6; ++k) {
-    const double overlap = PieceSupport(piece, axes[k]) - BoxSupportMin(box, X_WS, axes[k]);
-    if (overlap < best_any) {
-      best_any = overlap;
-      least_is_admissible = admissible[k];
-    }
-    if (admissible[k] && overlap < best_admissible) {
-      best_admissible = overlap;
-      *n = axes[k];
-    }
-  }
-  // A tie between an internal wall and an admissible axis goes to the admissible one.
-  return least_is_admissible || best_admissible <= best_any + kFeatureTolerance;
-}
-
-// The point of the piece nearest to p (m): clamped into a box, or into a triangle in xy.
-Vec3 ClampToPiece(const fcl_adapter::TerrainPiece& piece, const Vec3& p) {
-  if (piece.is_box) {
-    const Vec3 c = ToVec3(piece.center), h = ToVec3(piece.half_extents);
-    return p.cwiseMax(c - h).cwiseMin(c + h);
-  }
-  if (OnPiece(piece, p)) return p;
-  const std::array<Vec3, 3> v = {ToVec3(piece.a), ToVec3(piece.b), ToVec3(piece.c)};
-  Vec3 best = v[0];
-  double best_d2 = std::numeric_limits<double>::infinity();
-  for (int k = 0; k < 3; ++k) {
-    const Vec3& a = v[k];
-    const Vec3 e = v[(k + 1) % 3] - a;
-    const double t =
-        std::clamp((p - a).head<2>().dot(e.head<2>()) / e.head<2>().squaredNorm(), 0.0, 1.0);
-    const Vec3 q = a + t * e;
-    const double d2 = (p - q).head<2>().squaredNorm();
-    if (d2 < best_d2) {
-      best_d2 = d2;
-      best = q;
-    }
-  }
-  return best;
-}
-
-// The point of the box's support feature along -n (its deepest face, edge or vertex) nearest to
-// p_W, in W.
-Vec3 DeepestPointNear(const CollisionShape& box, const Transform& X_WS, const Vec3& n,
-                      const Vec3& p_W) {
-  const Vec3 d_S = -(X_WS.R.transpose() * n);  // support direction, in S
-  const Vec3 p_S = X_WS.R.transpose() * (p_W - X_WS.p);
-  Vec3 x_S;
-  for (int k = 0; k < 3; ++k) {
-    const double h = box.half_extents[k];
-    x_S[k] =
-        std::abs(d_S[k]) > kFeatureTolerance ? std::copysign(h, d_S[k]) : std::clamp(p_S[k], -h, h);
-  }
-  return X_WS.ActPoint(x_S);
-}
-
-// Adds a candidate, merging it with one closer than kMergeDistance (the deeper stays). When full,
-// it replaces the shallowest candidate that is not a box corner if it is a corner or deeper: a
-// box has 8 corners, so they always survive.
-void AddCandidate(const BodyCollisionWorkspace::Candidate& c, BodyCollisionWorkspace* ws) {
-  auto& cands = ws->candidates;
-  for (int k = 0; k < ws->num_candidates; ++k) {
-    if ((cands[k].p_W - c.p_W).squaredNorm() < kMergeDistance * kMergeDistance) {
-      if (c.depth > cands[k].depth) cands[k] = c;
+// Adds a candidate, merging it with one closer than kMergeDistance with a similar normal (the
+// deeper stays). When full, it replaces the shallowest candidate that is not a box corner if it
+// is a corner or deeper: a box has 8 corners, so they always survive.
+void AddCandidate(const BoxCandidate& c, BoxCandidates* cands) {
+  auto& items = cands->items;
+  for (int k = 0; k < cands->count; ++k) {
+    if ((items[k].p_W - c.p_W).squaredNorm() < kMergeDistance * kMergeDistance &&
+        items[k].n_W.dot(c.n_W) > kMergeNormalCos) {
+      if (c.depth > items[k].depth) items[k] = c;
       return;
     }
   }
-  if (ws->num_candidates < BodyCollisionWorkspace::kMaxCandidates) {
-    cands[ws->num_candidates++] = c;
+  if (cands->count < kMaxBoxCandidates) {
+    items[cands->count++] = c;
     return;
   }
   int shallowest = -1;
-  for (int k = 0; k < ws->num_candidates; ++k) {
-    if (!cands[k].is_vertex && (shallowest < 0 || cands[k].depth < cands[shallowest].depth)) {
+  for (int k = 0; k < cands->count; ++k) {
+    if (!items[k].is_vertex && (shallowest < 0 || items[k].depth < items[shallowest].depth)) {
       shallowest = k;
     }
   }
-  if (shallowest >= 0 && (c.is_vertex || c.depth > cands[shallowest].depth)) {
-    cands[shallowest] = c;
+  if (shallowest >= 0 && (c.is_vertex || c.depth > items[shallowest].depth)) {
+    items[shallowest] = c;
   }
 }
 
-// Turns FCL's contacts of a box with the current batch of pieces into candidates.
-void CollideBatch(const CollisionShape& box, int shape_index, const Transform& X_WS, int num_pieces,
-                  double margin, BodyCollisionWorkspace* ws) {
-  double R_WS[9], p_WS[3];
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) R_WS[3 * r + c] = X_WS.R(r, c);
-  }
-  ToArray(X_WS.p, p_WS);
-  const int num_raw = fcl_adapter::Collide(
-      ws->scene.get(), shape_index, R_WS, p_WS,
-      std::span<const fcl_adapter::TerrainPiece>(ws->pieces.data(), num_pieces), ws->raw);
+// Clips the segment a + t (b - a), t in [*t0, *t1], to the slab lo <= x_k <= hi of axis k;
+// false if nothing is left.
+bool ClipSlab(const Vec3& a, const Vec3& d, int k, double lo, double hi, double* t0, double* t1) {
+  if (d[k] == 0.0) return a[k] >= lo && a[k] <= hi;
+  double ta = (lo - a[k]) / d[k], tb = (hi - a[k]) / d[k];
+  if (ta > tb) std::swap(ta, tb);
+  *t0 = std::max(*t0, ta);
+  *t1 = std::min(*t1, tb);
+  return *t0 <= *t1;
+}
 
-  std::array<Vec3, 8> corners;
-  for (int k = 0; k < 8; ++k) {
-    const Vec3 signs((k & 1) ? 1.0 : -1.0, (k & 2) ? 1.0 : -1.0, (k & 4) ? 1.0 : -1.0);
-    corners[k] = X_WS.ActPoint(signs.cwiseProduct(box.half_extents));
+// Step 2 of the file comment for one terrain feature segment a_S-b_S (in the box frame S, m),
+// whose normal cone has the unit axis axis_S and admits normals n with n . axis_S >= cos_admit
+// (its half-opening plus kConeSlackAngle): the contact face of least overlap among the
+// admissible ones, then the segment's extreme points on it within the face and the margin.
+void SegmentAgainstBox(const Vec3& a_S, const Vec3& b_S, const Vec3& axis_S, double cos_admit,
+                       const Vec3& half, double margin, const Transform& X_WS,
+                       BoxCandidates* cands) {
+  const Vec3 d = b_S - a_S;
+  double t0 = 0.0, t1 = 1.0;
+  for (int k = 0; k < 3; ++k) {
+    if (!ClipSlab(a_S, d, k, -half[k] - margin, half[k] + margin, &t0, &t1)) return;
   }
-
-  for (int r = 0; r < num_raw; ++r) {
-    const fcl_adapter::RawContact& raw = ws->raw[r];
-    const fcl_adapter::TerrainPiece& piece = ws->pieces[raw.piece];
-    Vec3 n;
-    if (!PieceNormal(piece, ws->piece_walls[raw.piece], ToVec3(raw.n_W), box, X_WS, &n)) {
-      continue;
+  const Vec3 e0 = a_S + t0 * d, e1 = a_S + t1 * d;
+  // Face (k, s): the box face x_k = s half_k, inward normal -s e_k (the contact normal, from the
+  // terrain into the box); overlap = the segment's deepest point past it, max(half_k - s x_k).
+  // The least overlap over all faces is the separating face (SAT on the box's axes); when it is
+  // not admissible (a column's vertical corner edge under the bottom face: its top end is the
+  // top edges' contact), the segment has no contact of its own, unless an admissible face ties.
+  int face_k = -1;
+  double face_s = 0.0, least = std::numeric_limits<double>::infinity();
+  double least_any = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < 3; ++k) {
+    for (const double s : {-1.0, 1.0}) {
+      const double overlap = std::max(half[k] - s * e0[k], half[k] - s * e1[k]);
+      least_any = std::min(least_any, overlap);
+      if (-s * axis_S[k] < cos_admit || -s * X_WS.R(2, k) < -kFaceTolerance) continue;
+      if (overlap < least) {
+        least = overlap;
+        face_k = k;
+        face_s = s;
+      }
     }
-    const double h = PieceSupport(piece, n);
-    // Corners within the margin whose projection lies on the piece.
-    for (const Vec3& p : corners) {
-      const double depth = h - n.dot(p);
-      if (depth > -margin && OnPiece(piece, p + depth * n)) AddCandidate({p, n, depth, true}, ws);
-    }
-    // The deepest point nearest FCL's contact (moved onto the piece): covers a piece under the
-    // middle of a face or edge.
-    const Vec3 p = DeepestPointNear(box, X_WS, n, ClampToPiece(piece, ToVec3(raw.pos)));
-    const double depth = h - n.dot(p);
-    if (depth > -margin && OnPiece(piece, p + depth * n)) {
-      AddCandidate({p, n, depth, false}, ws);
-    }
+  }
+  if (face_k < 0 || least > least_any + kOverlapTie || !(least > -margin)) return;
+  // The part of the segment over the face itself (its other coordinates within the box).
+  for (int k = 0; k < 3; ++k) {
+    if (k != face_k && !ClipSlab(a_S, d, k, -half[k], half[k], &t0, &t1)) return;
+  }
+  const Vec3 n_W = X_WS.R.col(face_k) * -face_s;
+  for (const double t : {t0, t1}) {
+    const Vec3 e = a_S + t * d;
+    const double depth = half[face_k] - face_s * e[face_k];
+    if (!(depth > -margin)) continue;
+    AddCandidate({X_WS.ActPoint(e) - depth * n_W, n_W, depth, false}, cands);
   }
 }
 
@@ -252,11 +166,12 @@ void CollideBatch(const CollisionShape& box, int shape_index, const Transform& X
 // polygon (as Bullet's contact-cache reduction): the deepest (ties: the farthest from the
 // candidates' centroid), the farthest from it, the one spanning the largest triangle with both,
 // the one spanning the largest quadrilateral with the three; ties in area go to the point
-// farthest from those chosen.
-void EmitContacts(const CollisionShape& shape, int shape_index, BodyCollisionWorkspace* ws,
+// farthest from those chosen. Then up to kMaxExtraBoxContacts more, the deepest first, whose
+// normals differ from those of all chosen (a box against a wall and a top).
+void EmitContacts(const CollisionShape& shape, int shape_index, const BoxCandidates& candidates,
                   ContactSet* contacts) {
-  const auto& cands = ws->candidates;
-  const int n = ws->num_candidates;
+  const auto& cands = candidates.items;
+  const int n = candidates.count;
   if (n == 0) return;
   constexpr double kDepthTie = 1e-6;  // m
   constexpr double kAreaTie = 1e-8;   // m^2
@@ -266,7 +181,7 @@ void EmitContacts(const CollisionShape& shape, int shape_index, BodyCollisionWor
     centroid += cands[k].p_W / n;
     max_depth = std::max(max_depth, cands[k].depth);
   }
-  std::array<int, kMaxContactsPerShape> chosen;
+  std::array<int, kMaxContactsPerShape + kMaxExtraBoxContacts> chosen;
   int num_chosen = 0;
   auto is_chosen = [&](int k) {
     return std::find(chosen.begin(), chosen.begin() + num_chosen, k) != chosen.begin() + num_chosen;
@@ -313,8 +228,21 @@ void EmitContacts(const CollisionShape& shape, int shape_index, BodyCollisionWor
     }
     chosen[num_chosen++] = best;
   }
+  while (num_chosen < kMaxContactsPerShape + kMaxExtraBoxContacts) {
+    int best = -1;
+    for (int k = 0; k < n; ++k) {
+      if (is_chosen(k) || (best >= 0 && cands[k].depth <= cands[best].depth)) continue;
+      bool distinct = true;
+      for (int m = 0; m < num_chosen && distinct; ++m) {
+        distinct = cands[k].n_W.dot(cands[chosen[m]].n_W) <= kMergeNormalCos;
+      }
+      if (distinct) best = k;
+    }
+    if (best < 0) break;
+    chosen[num_chosen++] = best;
+  }
   for (int m = 0; m < num_chosen; ++m) {
-    const BodyCollisionWorkspace::Candidate& cand = cands[chosen[m]];
+    const BoxCandidate& cand = cands[chosen[m]];
     Contact c;
     c.body = shape.body;
     c.leg = -1;
@@ -324,6 +252,163 @@ void EmitContacts(const CollisionShape& shape, int shape_index, BodyCollisionWor
     c.depth = cand.depth;
     contacts->Add(c);
   }
+}
+
+// Appends the box's contacts (file comment, boxes): box points against the terrain, terrain
+// features against the box, then the reduction. [lo, hi]: the box's world AABB, xy grown by the
+// margin; z_top: the terrain's maximum over it.
+void CollideBox(const CollisionShape& box, int shape_index, const Transform& X_WS, double margin,
+                const Vec3& lo, const Vec3& hi, double z_top, const terrains::Heightfield& terrain,
+                ContactSet* contacts) {
+  if (!X_WS.p.allFinite() || !X_WS.R.allFinite()) return;
+  BoxCandidates cands;
+  const Vec3& half = box.half_extents;
+  const double cs = terrain.cell_size();
+
+  // 1. Box points: the corners and samples along the edges, each with the nearest terrain point
+  // (its signed distance and the outward normal there), culled by the terrain's maximum near it.
+  const Mat3 R_SW = X_WS.R.transpose();
+  const auto to_S = [&](const Vec3& p_W) -> Vec3 { return R_SW * (p_W - X_WS.p); };
+  // Whether -n_W lies in the box's normal cone at p_S (up to kBoxPointSlack per axis).
+  const auto admissible = [&](const Vec3& p_S, const Vec3& n_W) {
+    const Vec3 n_S = R_SW * n_W;
+    for (int k = 0; k < 3; ++k) {
+      if (std::abs(p_S[k]) >= half[k] - kFaceTolerance) {
+        if (std::copysign(1.0, p_S[k]) * n_S[k] > kBoxPointSlack) return false;
+      } else if (std::abs(n_S[k]) > kBoxPointSlack) {
+        return false;
+      }
+    }
+    return true;
+  };
+  std::array<Vec3, 8> corners;
+  for (int k = 0; k < 8; ++k) {
+    const Vec3 signs((k & 1) ? 1.0 : -1.0, (k & 2) ? 1.0 : -1.0, (k & 4) ? 1.0 : -1.0);
+    corners[k] = X_WS.ActPoint(signs.cwiseProduct(half));
+  }
+  const auto test_point = [&](const Vec3& p, bool is_vertex) {
+    if (p.z() - margin > z_top) return;
+    if (p.z() - margin >
+        terrain.MaxHeight(p.x() - margin, p.y() - margin, p.x() + margin, p.y() + margin)) {
+      return;
+    }
+    const TerrainProximity prox = NearestTerrainPoint(terrain, p, margin);
+    if (!(prox.distance < margin)) return;  // also drops a non-finite point
+    if (!admissible(to_S(p), prox.n_W)) return;
+    AddCandidate({p, prox.n_W, -prox.distance, is_vertex}, &cands);
+  };
+  for (const Vec3& c : corners) test_point(c, true);
+  const double spacing = std::min(kBoxSampleCells * cs, kMaxBoxSampleSpacing);
+  for (int k = 0; k < 8; ++k) {
+    for (const int bit : {1, 2, 4}) {
+      if (k & bit) continue;
+      const Vec3& a = corners[k];
+      const Vec3& b = corners[k | bit];
+      if (std::min(a.z(), b.z()) - margin > z_top) continue;
+      const int n = static_cast<int>(std::ceil((b - a).norm() / spacing));
+      for (int m = 1; m < n; ++m) test_point(a + (static_cast<double>(m) / n) * (b - a), false);
+    }
+  }
+
+  // 2. Terrain features against the box: the convex top edges of blocky columns (a lower
+  // neighbour across them) and their convex vertical corner edges, and the ridges between smooth
+  // cells (straight segments between vertices where the slope across drops). Cells under the
+  // footprint, inside the grid (beyond it the border continues the edge cells: no new features).
+  const double z_reach = lo.z() - margin;
+  const double cos_edge = std::cos(0.25 * std::numbers::pi + kConeSlackAngle);
+  const auto feature = [&](const Vec3& a_W, const Vec3& b_W, const Vec3& axis_W, double cos_admit) {
+    if (std::max(a_W.z(), b_W.z()) < z_reach) return;
+    SegmentAgainstBox(to_S(a_W), to_S(b_W), R_SW * axis_W, cos_admit, half, margin, X_WS, &cands);
+  };
+  const Eigen::Vector2d o = terrain.origin();
+  const int last_i = terrain.num_cells_x() - 1, last_j = terrain.num_cells_y() - 1;
+  const int i0 = std::max(0, static_cast<int>(std::floor((lo.x() - o.x()) / cs)));
+  const int i1 = std::min(last_i, static_cast<int>(std::floor((hi.x() - o.x()) / cs)));
+  const int j0 = std::max(0, static_cast<int>(std::floor((lo.y() - o.y()) / cs)));
+  const int j1 = std::min(last_j, static_cast<int>(std::floor((hi.y() - o.y()) / cs)));
+  const double inv_sqrt2 = 1.0 / std::sqrt(2.0);
+  const Vec3 up = Vec3::UnitZ();
+  const auto smooth = [&](int i, int j) {
+    return terrain.CellMode(i, j) == terrains::Interpolation::kSmooth;
+  };
+  // The edge from vertex (i, j) one cell along x (along_x) or y, between two smooth cells, if it
+  // is a ridge at either end; its cone spans the four patch normals at its ends.
+  const auto smooth_edge = [&](int i, int j, bool along_x) {
+    const int ai = along_x ? 1 : 0, aj = along_x ? 0 : 1;  // along the edge
+    const int ci = along_x ? 0 : 1, cj = along_x ? 1 : 0;  // across it
+    const double z0 = terrain.VertexHeight(i, j), z1 = terrain.VertexHeight(i + ai, j + aj);
+    const double along = (z1 - z0) / cs;
+    std::array<Vec3, 4> normals;
+    bool ridge = false;
+    for (int e = 0; e < 2; ++e) {
+      const int vi = i + e * ai, vj = j + e * aj;
+      const double z = e == 0 ? z0 : z1;
+      const double before = (z - terrain.VertexHeight(vi - ci, vj - cj)) / cs;
+      const double after = (terrain.VertexHeight(vi + ci, vj + cj) - z) / cs;
+      ridge = ridge || after < before - kRidgeSlope;
+      for (int side = 0; side < 2; ++side) {
+        const double across = side == 0 ? before : after;
+        const Vec3 g = along_x ? Vec3(-along, -across, 1.0) : Vec3(-across, -along, 1.0);
+        normals[2 * e + side] = g.normalized();
+      }
+    }
+    if (!ridge) return;
+    const Vec3 axis = (normals[0] + normals[1] + normals[2] + normals[3]).normalized();
+    double half_open = 0.0;
+    for (const Vec3& g : normals)
+      half_open = std::max(half_open, std::acos(std::min(1.0, axis.dot(g))));
+    const Eigen::Vector2d v = terrain.VertexPosition(i, j);
+    feature(Vec3(v.x(), v.y(), z0), Vec3(v.x() + ai * cs, v.y() + aj * cs, z1), axis,
+            std::cos(std::min(half_open + kConeSlackAngle, 0.5 * std::numbers::pi)));
+  };
+  for (int j = j0; j <= j1; ++j) {
+    for (int i = i0; i <= i1; ++i) {
+      const Eigen::Vector2d v = terrain.VertexPosition(i, j);
+      const double x0 = v.x(), x1 = v.x() + cs, y0 = v.y(), y1 = v.y() + cs;
+      if (!smooth(i, j)) {
+        const double top = terrain.VertexHeight(i, j);
+        if (top < z_reach) continue;
+        // Neighbour heights across the +x, -x, +y, -y edges (the grid's border continues the
+        // column: no edge there).
+        const double nx_hi = i < last_i ? NeighbourEdgeHeight(terrain, i + 1, j, 1, 0) : top;
+        const double nx_lo = i > 0 ? NeighbourEdgeHeight(terrain, i - 1, j, -1, 0) : top;
+        const double ny_hi = j < last_j ? NeighbourEdgeHeight(terrain, i, j + 1, 0, 1) : top;
+        const double ny_lo = j > 0 ? NeighbourEdgeHeight(terrain, i, j - 1, 0, -1) : top;
+        if (nx_hi < top) {
+          feature(Vec3(x1, y0, top), Vec3(x1, y1, top), inv_sqrt2 * (up + Vec3::UnitX()), cos_edge);
+        }
+        if (nx_lo < top) {
+          feature(Vec3(x0, y0, top), Vec3(x0, y1, top), inv_sqrt2 * (up - Vec3::UnitX()), cos_edge);
+        }
+        if (ny_hi < top) {
+          feature(Vec3(x0, y1, top), Vec3(x1, y1, top), inv_sqrt2 * (up + Vec3::UnitY()), cos_edge);
+        }
+        if (ny_lo < top) {
+          feature(Vec3(x0, y0, top), Vec3(x1, y0, top), inv_sqrt2 * (up - Vec3::UnitY()), cos_edge);
+        }
+        // Vertical corner edges where two convex top edges meet, down to the higher neighbour.
+        for (const int cx : {0, 1}) {
+          for (const int cy : {0, 1}) {
+            const double nx = cx ? nx_hi : nx_lo, ny = cy ? ny_hi : ny_lo;
+            if (!(nx < top && ny < top)) continue;
+            const double x = cx ? x1 : x0, y = cy ? y1 : y0;
+            const Vec3 axis = inv_sqrt2 * Vec3(cx ? 1.0 : -1.0, cy ? 1.0 : -1.0, 0.0);
+            feature(Vec3(x, y, std::max(nx, ny)), Vec3(x, y, top), axis, cos_edge);
+          }
+        }
+        continue;
+      }
+      // A smooth cell: its low-x and low-y edges when the cell beyond is smooth too, and its
+      // high ones at the window's end (so each shared edge is tested once).
+      if (smooth(i, j - 1)) smooth_edge(i, j, true);
+      if (smooth(i - 1, j)) smooth_edge(i, j, false);
+      if (j == j1 && smooth(i, j + 1)) smooth_edge(i, j + 1, true);
+      if (i == i1 && smooth(i + 1, j)) smooth_edge(i + 1, j, false);
+    }
+  }
+
+  // 3. Reduction.
+  EmitContacts(box, shape_index, cands, contacts);
 }
 
 // ---- Capsules: the analytic path. ----
@@ -594,24 +679,13 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
 
 }  // namespace
 
-BodyCollisionWorkspace::BodyCollisionWorkspace(const Model& model)
-    : num_shapes(static_cast<int>(model.collision_shapes.size())),
-      pieces(kPieceBatch),
-      raw(4 * kPieceBatch) {
-  std::vector<fcl_adapter::ShapeGeometry> shapes;
-  for (const CollisionShape& s : model.collision_shapes) shapes.push_back(ToPlain(s));
-  scene = fcl_adapter::MakeScene(shapes, model.options.contact_margin + kMaxSpeculativeTravel);
-}
-
 void CollideBodies(const Model& model, const terrains::Heightfield& terrain, const Data& data,
-                   BodyCollisionWorkspace* ws, ContactSet* contacts) {
-  const double cs = terrain.cell_size();
-  const double column_bottom = terrain.min_height() - kColumnDepth;
-  for (int s = 0; s < ws->num_shapes; ++s) {
+                   ContactSet* contacts) {
+  for (int s = 0; s < static_cast<int>(model.collision_shapes.size()); ++s) {
     const CollisionShape& shape = model.collision_shapes[s];
     const Transform X_WS = data.X_WB[shape.body] * shape.X_BS;
     // Speculative margin: how far any point of the shape can travel in this step (with headroom
-    // for the step's acceleration), bounded by the growth of the FCL shapes.
+    // for the step's acceleration), up to kMaxSpeculativeTravel.
     const Motion& v_b = data.v_body[shape.body];
     const double extent = shape.type == CollisionShape::Type::kBox
                               ? shape.half_extents.norm()
@@ -624,62 +698,13 @@ void CollideBodies(const Model& model, const terrains::Heightfield& terrain, con
     lo.head<2>().array() -= margin;
     hi.head<2>().array() += margin;
     // Cull by the exact terrain maximum under the footprint.
-    if (lo.z() > terrain.MaxHeight(lo.x(), lo.y(), hi.x(), hi.y()) + margin) continue;
-
+    const double z_top = terrain.MaxHeight(lo.x(), lo.y(), hi.x(), hi.y());
+    if (lo.z() > z_top + margin) continue;
     if (shape.type == CollisionShape::Type::kCapsule) {
       CollideCapsule(shape, s, X_WS, margin, terrain, contacts);
-      continue;
+    } else {
+      CollideBox(shape, s, X_WS, margin, lo, hi, z_top, terrain, contacts);
     }
-
-    // Boxes 1-3 (file comment): pieces of the cells that reach the box, in batches through FCL.
-    ws->num_candidates = 0;
-    int num_pieces = 0;
-    const double z_reach = lo.z() - margin;
-    // Cells under the footprint, including virtual cells beyond the grid's edge: their vertex
-    // heights clamp to the edge (VertexHeight, CellMode clamp), so the border continues the
-    // edge as Height() does.
-    const Eigen::Vector2d o = terrain.origin();
-    const int i0 = static_cast<int>(std::floor((lo.x() - o.x()) / cs));
-    const int i1 = static_cast<int>(std::floor((hi.x() - o.x()) / cs));
-    const int j0 = static_cast<int>(std::floor((lo.y() - o.y()) / cs));
-    const int j1 = static_cast<int>(std::floor((hi.y() - o.y()) / cs));
-    for (int j = j0; j <= j1; ++j) {
-      for (int i = i0; i <= i1; ++i) {
-        const Eigen::Vector2d v = terrain.VertexPosition(i, j);
-        if (terrain.CellMode(i, j) == terrains::Interpolation::kBlocky) {
-          const double top = terrain.VertexHeight(i, j);
-          if (top < z_reach) continue;
-          fcl_adapter::TerrainPiece& piece = ws->pieces[num_pieces];
-          piece.is_box = true;
-          ToArray(Vec3(v.x() + 0.5 * cs, v.y() + 0.5 * cs, 0.5 * (top + column_bottom)),
-                  piece.center);
-          ToArray(Vec3(0.5 * cs, 0.5 * cs, 0.5 * (top - column_bottom)), piece.half_extents);
-          ws->piece_walls[num_pieces++] = InternalWalls(terrain, i, j, top);
-        } else {
-          const Vec3 p00(v.x(), v.y(), terrain.VertexHeight(i, j));
-          const Vec3 p10(v.x() + cs, v.y(), terrain.VertexHeight(i + 1, j));
-          const Vec3 p01(v.x(), v.y() + cs, terrain.VertexHeight(i, j + 1));
-          const Vec3 p11(v.x() + cs, v.y() + cs, terrain.VertexHeight(i + 1, j + 1));
-          if (std::max({p00.z(), p10.z(), p01.z(), p11.z()}) < z_reach) continue;
-          for (const Vec3* corner : {&p10, &p01}) {
-            fcl_adapter::TerrainPiece& piece = ws->pieces[num_pieces];
-            piece.is_box = false;
-            ToArray(p00, piece.a);
-            ToArray(*corner, piece.b);
-            ToArray(p11, piece.c);
-            ws->piece_walls[num_pieces++] = 0;
-          }
-        }
-        if (num_pieces > BodyCollisionWorkspace::kPieceBatch - 2) {
-          CollideBatch(shape, s, X_WS, num_pieces, margin, ws);
-          num_pieces = 0;
-        }
-      }
-    }
-    if (num_pieces > 0) CollideBatch(shape, s, X_WS, num_pieces, margin, ws);
-
-    // 4. At most kMaxContactsPerShape, spread.
-    EmitContacts(shape, s, ws, contacts);
   }
 }
 

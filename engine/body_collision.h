@@ -1,10 +1,10 @@
 // Collision of the robot's body shapes (Model::collision_shapes: base box, thigh and shank
-// capsules) with the heightfield: capsules analytically on the exact terrain surface of
-// engine/foot_collision.h, boxes through FCL's narrow phase (engine/fcl_adapter.h).
+// capsules) with the heightfield, analytically on the exact terrain surface of
+// engine/foot_collision.h.
 //
 // Every shape is first culled: its world AABB against terrain.MaxHeight over its xy footprint; a
 // shape whose AABB bottom is above that maximum plus its contact margin is skipped (flat walking
-// pays only this: no allocation, tens of ns per shape). The margin is model.options.contact_margin
+// pays only this: tens of ns per shape). The margin is model.options.contact_margin
 // plus the distance the shape can travel in the step (speculative, up to kMaxSpeculativeTravel).
 //
 // Capsules (the segment p(t) = a + t (b - a), t in [0, 1], swept by radius r; no FCL). The gap
@@ -32,38 +32,42 @@
 //      cell layout (a capsule across a valley or over cell edges gets the true depth at each
 //      minimum). About 10-20 distance queries, 5-8 us, per touching capsule; never allocates.
 //
-// Boxes (FCL):
-//   1. Local terrain: every cell under the footprint that reaches within the margin of the AABB
-//      bottom becomes convex pieces: a smooth cell two triangles (split along its (i, j) -
-//      (i+1, j+1) diagonal, so bilinear cells are approximated by their two planes), a blocky
-//      cell an axis-aligned column from terrain.min_height() - 1 m up to its top.
-//   2. Narrow phase (FCL's GJKSolver_indep), with the box grown by the margin: a triangle gets
-//      GJK's overlap test and its face normal (which also avoids spurious normals at the internal
-//      edges of a continuous surface); a column gets GJK/EPA (box-box: clipping) and then the
-//      separating axis of least overlap among FCL's normal, its top and its walls, where walls
-//      shared with a column at least as high (and normals through them) do not count: if such an
-//      axis has the least overlap, the contact is spurious and dropped.
-//   3. Manifold: for each normal n, the box points deepest along -n (the corners within the
-//      margin whose projection lies on the piece, and the point of the box's support feature
-//      nearest FCL's contact point), each with its own depth h_T(n) - n . p (h_T: the piece's
-//      support value along n), so a resting box gets its corners.
-//   4. Reduction: points closer than 1 mm merge (deepest kept); at most kMaxContactsPerShape
-//      remain, chosen for a large support polygon (deepest, farthest, largest triangle, largest
-//      quadrilateral).
+// Boxes (no FCL either). An earlier version sent the box and convex terrain pieces through FCL's
+// GJK/EPA (a bilinear cell as two triangles, a blocky cell as a column): the base box dropping
+// between stepping stones reached 7-11 cm penetration in the stress test of
+// tests/engine/contact_test.cc, and each touching column cost 2-3 heap allocations inside FCL.
+// Now, on the exact terrain surface as the capsules:
+//   1. Box points against the terrain: the 8 corners and points along the 12 edges, spaced no
+//      coarser than half a cell or 5 cm, each (unless the terrain's maximum near it is below it by
+//      the margin) with NearestTerrainPoint: a point with signed distance d < margin is a
+//      candidate with n = the outward normal at its nearest terrain point, depth = -d.
+//   2. Terrain features against the box: the segments where the terrain can poke into a box face
+//      between those points (the penetration of a flat face by a piecewise bilinear surface is
+//      largest at a terrain vertex, on a terrain edge, or on the face's boundary, which 1 covers):
+//      every edge of a smooth cell, the top edges of a blocky column above its neighbour, and its
+//      vertical corner edges where two such top edges meet. Each segment, clipped to the box
+//      grown by the margin, picks its contact face by least overlap (how far the segment reaches
+//      past the face plane) among the faces whose inward normal is within 75 degrees of the axis
+//      of the feature's normal cone (up for smooth edges; between up and the wall's outward
+//      normal for a column's top edge, so a stone edge under the box's bottom face pushes the box
+//      up and one against its side pushes it sideways, never through the stone); its two
+//      endpoints over that face are candidates, depth = their distance past the face plane,
+//      p_W = their projection onto the face (the robot's point), n_W = the face's inward normal.
+//   3. Reduction: candidates closer than 1 mm with similar normals merge (deepest kept); then at
+//      most kMaxContactsPerShape chosen for a large support polygon (deepest, farthest, largest
+//      triangle, largest quadrilateral), so a resting box gets its corners, plus up to 4 more,
+//      deepest first, whose normals differ from all chosen (a box against a wall and a top).
+// Never allocates.
 #pragma once
-
-#include <array>
-#include <vector>
 
 #include "engine/contact.h"
 #include "engine/data.h"
-#include "engine/fcl_adapter.h"
 #include "engine/model.h"
 #include "terrains/heightfield.h"
 
 namespace springbok::engine {
 
-/// Most contacts one collision shape contributes per step.
+/// Most contacts one collision shape contributes per step (a box: up to 4 more, file comment).
 inline constexpr int kMaxContactsPerShape = 4;
 
 /// The detection margin of a shape grows by the distance it can travel in the step (1.5 dt times
@@ -71,43 +75,12 @@ inline constexpr int kMaxContactsPerShape = 4;
 /// caught the step before it reaches the ground.
 inline constexpr double kMaxSpeculativeTravel = 0.1;
 
-/// Buffers and FCL objects of CollideBodies for one robot (one Model): create once, reuse every
-/// step. Not shareable between threads; make one per environment. Only boxes use them (the
-/// capsule path keeps its few values on the stack).
-struct BodyCollisionWorkspace {
-  /// Builds the FCL geometry of model.collision_shapes (index = shape index; only the boxes' are
-  /// ever used), grown by model.options.contact_margin + kMaxSpeculativeTravel.
-  explicit BodyCollisionWorkspace(const Model& model);
-
-  /// Terrain pieces are sent to FCL in batches of this many.
-  static constexpr int kPieceBatch = 64;
-  /// Candidate contact points of one box kept before the reduction (shallowest dropped).
-  static constexpr int kMaxCandidates = 16;
-
-  struct Candidate {
-    Vec3 p_W;        // deepest robot point (m), in W
-    Vec3 n_W;        // unit normal from the terrain into the robot, in W
-    double depth;    // penetration along n_W (m), > 0 overlapping
-    bool is_vertex;  // a box corner (kept first when the buffer is full)
-  };
-
-  int num_shapes = 0;                                // model.collision_shapes.size()
-  fcl_adapter::ScenePtr scene;                       // FCL shapes and solver
-  std::vector<fcl_adapter::TerrainPiece> pieces;     // (kPieceBatch), pieces of one batch
-  std::array<unsigned, kPieceBatch> piece_walls{};   // internal walls of each column piece
-  std::vector<fcl_adapter::RawContact> raw;          // (4 kPieceBatch), FCL's contacts
-  std::array<Candidate, kMaxCandidates> candidates;  // of the current box
-  int num_candidates = 0;
-};
-
 /// Finds the contacts of every body collision shape with the terrain and appends them to
 /// `contacts` (Contact::shape = shape index, body = its body, leg = -1; p_W the deepest point of
 /// the robot shape, n_W the unit normal from the terrain into the robot, depth > 0 overlapping,
 /// down to minus the shape's margin (see the file comment) for gaps within it). Needs data.X_WB
-/// (ForwardKinematics). `ws` must have been built from `model`. Capsules never allocate; nor do
-/// boxes when culled or on smooth cells; each blocky column a box touches costs 2-3 small
-/// allocations inside FCL (EPA's arrays, box-box's contact list).
+/// and data.v_body (ForwardKinematics). Never allocates.
 void CollideBodies(const Model& model, const terrains::Heightfield& terrain, const Data& data,
-                   BodyCollisionWorkspace* ws, ContactSet* contacts);
+                   ContactSet* contacts);
 
 }  // namespace springbok::engine

@@ -9,9 +9,14 @@
 
 namespace springbok::engine {
 
-/// Most contacts one robot can have in a step (4 feet plus bodies touching the ground). Contacts
-/// beyond it are dropped, deepest kept, and counted in ContactSet::dropped.
-inline constexpr int kMaxContacts = 24;
+/// Most contacts one foot gets in a step: the nearest points of up to this many terrain features
+/// (engine/foot_collision.h).
+inline constexpr int kMaxFootContacts = 3;
+
+/// Most contacts one robot can have in a step (4 feet with up to kMaxFootContacts each, plus
+/// bodies touching the ground, up to 4 per shape). Contacts beyond it are dropped, deepest kept,
+/// and counted in ContactSet::dropped.
+inline constexpr int kMaxContacts = 32;
 
 /// One point contact between a robot body and the terrain.
 struct Contact {
@@ -39,16 +44,24 @@ struct ContactSet {
 };
 
 /// One block of the contact solver: a contact (3 rows: normal, tangent 1, tangent 2, in that
-/// order) or a joint limit (1 row). Its rows are J = [Jb (base columns), Jl (the leg's three
-/// joint columns)], so that with the arrow factorisation of H = M + diag (engine/data.h)
+/// order), a foot's secondary contact (its normal row only) or a joint limit (1 row). Its rows are
+/// J = [Jb (base columns), Jl (the leg's three joint columns)], so that with the arrow
+/// factorisation of H = M + diag (engine/data.h)
 ///   J_i H^-1 J_j^T = W_i^T W_j + [leg_i == leg_j] K_i Jl_j^T,
 ///   W_i = L^-1 (Jb_i - Jl_i E_l)^T, K_i = Jl_i D_l^-1, E_l = D_l^-1 B_l^T, S = L L^T.
+///
+/// A foot touching several terrain features (a stair corner, a valley of rough ground) has one
+/// primary contact, its nearest point, with the Coulomb cone, and up to kMaxFootContacts - 1
+/// secondary contacts that only keep the foot out of the other features (normal row, no
+/// friction). They act on nearly the same point, so Gauss-Seidel between them converges slowly or
+/// cycles; the solver instead solves each foot's group exactly as one block (the secondaries'
+/// active set by enumeration, the cone by the primary's own solve on the Schur complement).
 struct ConstraintBlock {
-  int rows = 3;      // 3 for a contact, 1 for a joint limit (only the first `rows` rows are used)
-  int leg = -1;      // leg whose joints the rows touch; -1 if they touch only the base
-  int contact = -1;  // index into the ContactSet, -1 for a joint limit
-  int joint = -1;    // the limited joint, -1 for a contact
-  double mu = 0.0;   // friction coefficient (contacts)
+  int rows = 3;         // 3 for a contact, 1 for a secondary contact or a joint limit
+  int leg = -1;         // leg whose joints the rows touch; -1 if they touch only the base
+  int contact = -1;     // index into the ContactSet, -1 for a joint limit
+  int joint = -1;       // the limited joint, -1 for a contact
+  double mu = 0.0;      // friction coefficient (contacts)
   double target = 0.0;  // lower bound of the normal (or joint-limit) velocity (m/s or rad/s)
   Mat3 frame = Mat3::Identity();  // rows: n, t1, t2 in W (contacts)
   Eigen::Matrix<double, 3, 6> Jb = Eigen::Matrix<double, 3, 6>::Zero();
@@ -61,6 +74,16 @@ struct ConstraintBlock {
   bool sliding = false;        // slid in the last sweep (slip_direction is a warm start)
   Vec3 c_free = Vec3::Zero();  // constraint-space velocity without any impulse
   Vec3 lambda = Vec3::Zero();  // impulse (N s or N m s)
+  // Foot groups (see above). A secondary has primary >= 0 and is solved with it; a primary lists
+  // its secondaries and the Delassus terms between the group's rows.
+  int primary = -1;
+  int num_secondaries = 0;
+  std::array<int, kMaxFootContacts - 1> secondaries{};
+  Eigen::Matrix<double, 3, kMaxFootContacts - 1> G_ps =
+      Eigen::Matrix<double, 3, kMaxFootContacts - 1>::Zero();  // primary rows x secondary normals
+  Eigen::Matrix<double, kMaxFootContacts - 1, kMaxFootContacts - 1> G_ss =
+      Eigen::Matrix<double, kMaxFootContacts - 1, kMaxFootContacts - 1>::Identity();
+  unsigned active_secondaries = 0;  // bit a: secondary a pushed in the last sweep
 };
 
 inline constexpr int kMaxConstraints = kMaxContacts + kNumJoints;

@@ -99,16 +99,17 @@ Vec3 SlidingImpulse(double lambda_n, double mu, const Eigen::Vector2d& u) {
 
 Eigen::Vector2d UnitAt(double theta) { return {std::cos(theta), std::sin(theta)}; }
 
-// The exact impulse of one contact given c0, its velocity without its own impulse; updates the
-// block's slip warm start.
-Vec3 SolveContact(const Vec3& c0, ConstraintBlock* blk) {
-  const Mat3& G = blk->G;
+// The exact impulse of one contact with Delassus block G (inverse G_inv) given c0, its velocity
+// without its own impulse; updates the block's slip warm start. When no consistent slip exists
+// (degenerate G) it pushes along the normal only and sets *degenerate, if given.
+Vec3 SolveContact(const Mat3& G, const Mat3& G_inv, const Vec3& c0, ConstraintBlock* blk,
+                  bool* degenerate = nullptr) {
   const double target = blk->target, mu = blk->mu;
   const bool was_sliding = blk->sliding;
   blk->sliding = false;
   if (c0.x() >= target) return Vec3::Zero();  // separates (or closes no faster than allowed)
   // Sticking: c = (target, 0, 0).
-  const Vec3 stick = blk->G_inv * (Vec3(target, 0.0, 0.0) - c0);
+  const Vec3 stick = G_inv * (Vec3(target, 0.0, 0.0) - c0);
   if (stick.x() >= 0.0 && stick.tail<2>().norm() <= mu * stick.x()) return stick;
   const double ln0 = (target - c0.x()) / G(0, 0);
   if (mu <= 0.0) return Vec3(std::max(0.0, ln0), 0.0, 0.0);
@@ -135,36 +136,147 @@ Vec3 SolveContact(const Vec3& c0, ConstraintBlock* blk) {
       return SlidingImpulse(done.lambda_n, mu, u);
     }
   }
-  constexpr int kGrid = 32;
-  double prev_theta = -std::numbers::pi;
-  SlideEval prev = EvaluateSlide(G, c0, target, mu, UnitAt(prev_theta));
-  for (int k = 1; k <= kGrid; ++k) {
-    const double th = -std::numbers::pi + 2.0 * std::numbers::pi * k / kGrid;
-    const SlideEval cur = EvaluateSlide(G, c0, target, mu, UnitAt(th));
-    if (cur.valid && prev.valid && (cur.f > 0.0) != (prev.f > 0.0)) {
-      double lo = prev_theta, hi = th;
-      const bool lo_positive = prev.f > 0.0;
-      for (int it = 0; it < 60; ++it) {
-        const double mid = 0.5 * (lo + hi);
-        if ((EvaluateSlide(G, c0, target, mu, UnitAt(mid)).f > 0.0) == lo_positive) {
-          lo = mid;
-        } else {
-          hi = mid;
+  // A coarse grid first; a finer one if it brackets no consistent root (two roots close
+  // together, e.g. a fast slide with strong normal-tangent coupling, give no sign change).
+  for (const int grid : {32, 512}) {
+    double prev_theta = -std::numbers::pi;
+    SlideEval prev = EvaluateSlide(G, c0, target, mu, UnitAt(prev_theta));
+    for (int k = 1; k <= grid; ++k) {
+      const double th = -std::numbers::pi + 2.0 * std::numbers::pi * k / grid;
+      const SlideEval cur = EvaluateSlide(G, c0, target, mu, UnitAt(th));
+      if (cur.valid && prev.valid && (cur.f > 0.0) != (prev.f > 0.0)) {
+        double lo = prev_theta, hi = th;
+        const bool lo_positive = prev.f > 0.0;
+        for (int it = 0; it < 60; ++it) {
+          const double mid = 0.5 * (lo + hi);
+          if ((EvaluateSlide(G, c0, target, mu, UnitAt(mid)).f > 0.0) == lo_positive) {
+            lo = mid;
+          } else {
+            hi = mid;
+          }
+        }
+        const double root = 0.5 * (lo + hi);
+        const SlideEval e = EvaluateSlide(G, c0, target, mu, UnitAt(root));
+        if (e.valid && e.along >= 0.0) {
+          blk->sliding = true;
+          blk->slip_direction = UnitAt(root);
+          return SlidingImpulse(e.lambda_n, mu, UnitAt(root));
         }
       }
-      const double root = 0.5 * (lo + hi);
-      const SlideEval e = EvaluateSlide(G, c0, target, mu, UnitAt(root));
-      if (e.valid && e.along >= 0.0) {
-        blk->sliding = true;
-        blk->slip_direction = UnitAt(root);
-        return SlidingImpulse(e.lambda_n, mu, UnitAt(root));
-      }
+      prev_theta = th;
+      prev = cur;
     }
-    prev_theta = th;
-    prev = cur;
   }
   // Degenerate (no consistent slip direction): push along the normal only.
+  if (degenerate != nullptr) *degenerate = true;
   return Vec3(std::max(0.0, ln0), 0.0, 0.0);
+}
+
+using SecondaryVec = Eigen::Matrix<double, kMaxFootContacts - 1, 1>;
+
+// Normal velocity of a 1-row block under the current impulses of all blocks.
+double NormalVelocity(const ContactSolverWorkspace& ws, const ConstraintBlock& blk) {
+  double c = blk.c_free.x() + blk.W.col(0).dot(ws.w);
+  if (blk.leg >= 0) c += blk.K.row(0).dot(ws.y[blk.leg]);
+  return c;
+}
+
+// The exact impulses of a foot's group (ConstraintBlock): primary p and its m secondaries, given
+// the group's velocities without its own impulses (c0_p, c0_s). For each active set A of the
+// secondaries (the last sweep's first, then the others in a fixed order) the secondaries in A
+// take what keeps their normal velocity at its target, lambda_A = G_AA^-1 (t_A - c0_A - G_Ap
+// lambda_p); substituted, the primary sees the Schur complement G_pp - G_pA G_AA^-1 G_Ap and
+// solves its cone exactly on it. The first set whose impulses are >= 0 and whose inactive
+// secondaries do not approach faster than allowed, and whose cone solve is not degenerate, is
+// the answer. If none is (it happens, rarely, for a fast-sliding foot: the primary's friction
+// turns with the set),
+// Gauss-Seidel within the group from the current impulses *lambda_p, *lambda_s (in/out).
+void SolveFootGroup(const ContactSolverWorkspace& ws, const Vec3& c0_p, const SecondaryVec& c0_s,
+                    ConstraintBlock* p, Vec3* lambda_p, SecondaryVec* lambda_s) {
+  constexpr double kEps = 1e-10;
+  constexpr int kMaxGroupFallbackSweeps = 16;
+  const int m = p->num_secondaries;
+  SecondaryVec t_s = SecondaryVec::Zero();
+  for (int a = 0; a < m; ++a) t_s[a] = ws.blocks[p->secondaries[a]].target;
+  const unsigned num_sets = 1u << m;
+  for (unsigned k = 0; k < num_sets; ++k) {
+    // The last sweep's set first, then the rest in order.
+    const unsigned set = k == 0 ? p->active_secondaries : (k <= p->active_secondaries ? k - 1 : k);
+    Vec3 lp;
+    SecondaryVec ls = SecondaryVec::Zero();
+    bool degenerate = false;
+    if (set == 0) {
+      lp = SolveContact(p->G, p->G_inv, c0_p, p, &degenerate);
+    } else {
+      // Active indices and the reduced matrices (at most 2 x 2).
+      int idx[kMaxFootContacts - 1];
+      int n = 0;
+      for (int a = 0; a < m; ++a) {
+        if (set & (1u << a)) idx[n++] = a;
+      }
+      Eigen::Matrix2d G_AA = Eigen::Matrix2d::Identity();
+      Eigen::Matrix<double, 3, 2> G_pA = Eigen::Matrix<double, 3, 2>::Zero();
+      Eigen::Vector2d r_A = Eigen::Vector2d::Zero();  // t_A - c0_A
+      for (int u = 0; u < n; ++u) {
+        G_pA.col(u) = p->G_ps.col(idx[u]);
+        r_A[u] = t_s[idx[u]] - c0_s[idx[u]];
+        for (int v = 0; v < n; ++v) G_AA(u, v) = p->G_ss(idx[u], idx[v]);
+      }
+      Eigen::Matrix2d G_AA_inv = Eigen::Matrix2d::Identity();
+      if (n == 1) {
+        if (!(G_AA(0, 0) > 0.0)) continue;
+        G_AA_inv(0, 0) = 1.0 / G_AA(0, 0);
+      } else {
+        const double det = G_AA.determinant();
+        if (!(det > 1e-12 * G_AA(0, 0) * G_AA(1, 1))) continue;
+        G_AA_inv = G_AA.inverse();
+      }
+      const Eigen::Matrix<double, 3, 2> F = G_pA * G_AA_inv;  // G_pA G_AA^-1
+      const Mat3 G_eff = p->G - F * G_pA.transpose();
+      const Vec3 c0_eff = c0_p + F * r_A;
+      lp = SolveContact(G_eff, G_eff.inverse(), c0_eff, p, &degenerate);
+      const Eigen::Vector2d l_A = G_AA_inv * (r_A - G_pA.transpose() * lp);
+      for (int u = 0; u < n; ++u) ls[idx[u]] = l_A[u];
+    }
+    bool consistent = !degenerate;
+    for (int a = 0; a < m && consistent; ++a) {
+      if (set & (1u << a)) {
+        consistent = ls[a] >= -kEps;
+      } else {
+        const double c = c0_s[a] + p->G_ps.col(a).dot(lp) + p->G_ss.row(a).dot(ls);
+        consistent = c >= t_s[a] - kEps;
+      }
+    }
+    if (!consistent) continue;
+    for (int a = 0; a < m; ++a) ls[a] = std::max(0.0, ls[a]);
+    p->active_secondaries = set;
+    *lambda_p = lp;
+    *lambda_s = ls;
+    return;
+  }
+  // No active set is consistent (the primary's friction turns with the set): Gauss-Seidel
+  // within the group from the current impulses, primary then secondaries, as the sweeps would.
+  Vec3 lp = *lambda_p;
+  SecondaryVec ls = *lambda_s;
+  for (int it = 0; it < kMaxGroupFallbackSweeps; ++it) {
+    const Vec3 next_p = SolveContact(p->G, p->G_inv, c0_p + p->G_ps * ls, p);
+    double change = (next_p - lp).cwiseAbs().maxCoeff();
+    lp = next_p;
+    for (int a = 0; a < m; ++a) {
+      const double c =
+          c0_s[a] + p->G_ps.col(a).dot(lp) + p->G_ss.row(a).dot(ls) - p->G_ss(a, a) * ls[a];
+      const double next = std::max(0.0, (t_s[a] - c) / p->G_ss(a, a));
+      change = std::max(change, std::abs(next - ls[a]));
+      ls[a] = next;
+    }
+    if (change <= kEps) break;
+  }
+  p->active_secondaries = 0;
+  for (int a = 0; a < m; ++a) {
+    if (ls[a] > 0.0) p->active_secondaries |= 1u << a;
+  }
+  *lambda_p = lp;
+  *lambda_s = ls;
 }
 
 // Applies the change delta of block blk's impulse to the accumulated velocities.
@@ -183,6 +295,96 @@ VecV GeneralisedImpulse(const ContactSolverWorkspace& ws,
     if (blk.leg >= 0) out.segment<3>(6 + 3 * blk.leg).noalias() += blk.Jl.transpose() * lambda[i];
   }
   return out;
+}
+
+// Turns the contact blocks of each foot after its first (the nearest point, CollideFeet adds
+// them nearest first) into that primary's secondaries: normal row only, and the Delassus terms
+// between the group's rows.
+void GroupFootContacts(Data* data) {
+  ContactSolverWorkspace& ws = data->solver;
+  std::array<int, kNumLegs> primary;
+  primary.fill(-1);
+  for (int i = 0; i < ws.num_blocks; ++i) {
+    ConstraintBlock& blk = ws.blocks[i];
+    blk.primary = -1;
+    blk.num_secondaries = 0;
+    const int leg = data->contacts.contacts[blk.contact].leg;
+    if (leg < 0) continue;
+    if (primary[leg] < 0) {
+      primary[leg] = i;
+      blk.G_ps.setZero();
+      blk.G_ss.setIdentity();
+      continue;
+    }
+    ConstraintBlock& p = ws.blocks[primary[leg]];
+    if (p.num_secondaries == kMaxFootContacts - 1) continue;  // cannot happen with CollideFeet
+    const int a = p.num_secondaries++;
+    p.secondaries[a] = i;
+    blk.primary = primary[leg];
+    blk.rows = 1;
+    blk.mu = 0.0;
+    blk.lambda = Vec3(std::max(0.0, blk.lambda.x()), 0.0, 0.0);
+    // G_ij = W_i^T W_j + K_i Jl_j^T (one leg).
+    p.G_ps.col(a).noalias() = p.W.transpose() * blk.W.col(0);
+    p.G_ps.col(a).noalias() += p.K * blk.Jl.row(0).transpose();
+    for (int b = 0; b <= a; ++b) {
+      const ConstraintBlock& other = ws.blocks[p.secondaries[b]];
+      const double g = blk.W.col(0).dot(other.W.col(0)) + blk.K.row(0).dot(other.Jl.row(0));
+      p.G_ss(a, b) = g;
+      p.G_ss(b, a) = g;
+    }
+  }
+  for (int l = 0; l < kNumLegs; ++l) {
+    if (primary[l] < 0) continue;
+    ConstraintBlock& p = ws.blocks[primary[l]];
+    // Keep the last step's active set only as a guess; it is re-derived in the first sweep.
+    p.active_secondaries = 0;
+    for (int a = 0; a < p.num_secondaries; ++a) {
+      if (ws.blocks[p.secondaries[a]].lambda.x() > 0.0) p.active_secondaries |= 1u << a;
+    }
+  }
+}
+
+// The exact solution of k <= 3 normal rows with Delassus G (k x k block used) and velocities c0
+// without their impulses: lambda >= 0, c = c0 + G lambda >= t, complementary. By enumeration of
+// the active sets (at most 8); if none is consistent (degenerate), rows clamped one by one.
+Vec3 SolveNormalRows(const Mat3& G, const Vec3& c0, const Vec3& t, int k) {
+  constexpr double kEps = 1e-10;
+  for (unsigned set = 0; set < (1u << k); ++set) {
+    int idx[3];
+    int n = 0;
+    for (int a = 0; a < k; ++a) {
+      if (set & (1u << a)) idx[n++] = a;
+    }
+    // The active rows' system, padded with identity rows (whose solution is 0).
+    Mat3 A = Mat3::Identity();
+    Vec3 r = Vec3::Zero();
+    for (int u = 0; u < n; ++u) {
+      r[u] = t[idx[u]] - c0[idx[u]];
+      for (int v = 0; v < n; ++v) A(u, v) = G(idx[u], idx[v]);
+    }
+    const Eigen::LLT<Mat3> llt(A);
+    if (llt.info() != Eigen::Success) continue;
+    const Vec3 x = llt.solve(r);
+    Vec3 lambda = Vec3::Zero();
+    bool consistent = true;
+    for (int u = 0; u < n && consistent; ++u) {
+      consistent = x[u] >= -kEps;
+      lambda[idx[u]] = std::max(0.0, x[u]);
+    }
+    for (int a = 0; a < k && consistent; ++a) {
+      if (!(set & (1u << a))) {
+        consistent = c0[a] + G.row(a).dot(lambda) >= t[a] - kEps;
+      }
+    }
+    if (consistent) return lambda;
+  }
+  Vec3 lambda = Vec3::Zero();
+  for (int a = 0; a < k; ++a) {
+    const double c = c0[a] + G.row(a).dot(lambda);
+    lambda[a] = std::max(0.0, (t[a] - c) / G(a, a));
+  }
+  return lambda;
 }
 
 }  // namespace
@@ -226,12 +428,15 @@ void BuildConstraints(const Model& model, const VecV& v_free, Data* data) {
     blk.Jb.noalias() = blk.frame * Jb;
     blk.Jl.noalias() = blk.frame * Jl;
     FinishBlock(data->factor, v_free, &blk);
-    // Warm start from the nearest previous contact of the same feature.
+    // Warm start from the nearest previous contact of the same feature: same body point, a
+    // normal within about 25 degrees (a foot in a stair corner has a tread and a riser contact
+    // 4 cm apart on its sphere; neither may inherit the other's impulse).
     blk.lambda.setZero();
     double best = 0.02;  // m
     for (int p = 0; p < ws.num_previous; ++p) {
       const Contact& prev = ws.previous[p];
-      if (prev.body != contact.body || prev.leg != contact.leg || prev.shape != contact.shape) {
+      if (prev.body != contact.body || prev.leg != contact.leg || prev.shape != contact.shape ||
+          prev.n_W.dot(contact.n_W) < 0.9) {
         continue;
       }
       const double d = (prev.p_W - contact.p_W).norm();
@@ -241,6 +446,8 @@ void BuildConstraints(const Model& model, const VecV& v_free, Data* data) {
       }
     }
   }
+
+  GroupFootContacts(data);
 
   // Joint limits: one-sided, active when the free motion would cross the limit this step.
   for (int j = 0; j < kNumJoints && ws.num_blocks < kMaxConstraints; ++j) {
@@ -278,11 +485,38 @@ VecV SolveConstraints(const Model& model, Data* data) {
     double largest = 0.0;
     for (int i = 0; i < ws.num_blocks; ++i) {
       ConstraintBlock& blk = ws.blocks[i];
+      if (blk.primary >= 0) continue;  // solved with its primary
+      if (blk.num_secondaries > 0) {
+        const int m = blk.num_secondaries;
+        SecondaryVec old_s = SecondaryVec::Zero(), c_s = SecondaryVec::Zero();
+        for (int a = 0; a < m; ++a) {
+          const ConstraintBlock& sec = ws.blocks[blk.secondaries[a]];
+          old_s[a] = sec.lambda.x();
+          c_s[a] = NormalVelocity(ws, sec);
+        }
+        const Vec3 c0_p = BlockVelocity(ws, blk) - blk.G * blk.lambda - blk.G_ps * old_s;
+        const SecondaryVec c0_s = c_s - blk.G_ps.transpose() * blk.lambda - blk.G_ss * old_s;
+        Vec3 next_p = blk.lambda;
+        SecondaryVec next_s = old_s;
+        SolveFootGroup(ws, c0_p, c0_s, &blk, &next_p, &next_s);
+        const Vec3 delta = next_p - blk.lambda;
+        Accumulate(blk, delta, &ws);
+        blk.lambda = next_p;
+        largest = std::max(largest, delta.cwiseAbs().maxCoeff());
+        for (int a = 0; a < m; ++a) {
+          ConstraintBlock& sec = ws.blocks[blk.secondaries[a]];
+          const double d = next_s[a] - old_s[a];
+          Accumulate(sec, Vec3(d, 0.0, 0.0), &ws);
+          sec.lambda.x() = next_s[a];
+          largest = std::max(largest, std::abs(d));
+        }
+        continue;
+      }
       const Vec3 c = BlockVelocity(ws, blk);
       Vec3 next;
       if (blk.rows == 3) {
         const Vec3 c0 = c - blk.G * blk.lambda;
-        next = SolveContact(c0, &blk);
+        next = SolveContact(blk.G, blk.G_inv, c0, &blk);
       } else {
         const double c0 = c.x() - blk.G(0, 0) * blk.lambda.x();
         next = Vec3(std::max(0.0, (blk.target - c0) / blk.G(0, 0)), 0.0, 0.0);
@@ -329,7 +563,37 @@ VecV PositionCorrection(const Model& model, const Data& data) {
     double largest = 0.0;
     for (int i = 0; i < ws.num_blocks; ++i) {
       const ConstraintBlock& blk = ws.blocks[i];
-      if (blk.contact < 0) continue;
+      if (blk.contact < 0 || blk.primary >= 0) continue;
+      if (blk.num_secondaries > 0) {
+        // The foot's normal rows together (see ConstraintBlock).
+        const int k = 1 + blk.num_secondaries;
+        std::array<int, kMaxFootContacts> rows{i};
+        for (int a = 0; a < blk.num_secondaries; ++a) rows[1 + a] = blk.secondaries[a];
+        Mat3 G = Mat3::Identity();
+        G(0, 0) = blk.G(0, 0);
+        for (int a = 0; a < blk.num_secondaries; ++a) {
+          G(0, 1 + a) = G(1 + a, 0) = blk.G_ps(0, a);
+          for (int b = 0; b < blk.num_secondaries; ++b) G(1 + a, 1 + b) = blk.G_ss(a, b);
+        }
+        Vec3 c0 = Vec3::Zero(), t = Vec3::Zero(), old = Vec3::Zero();
+        for (int u = 0; u < k; ++u) {
+          const ConstraintBlock& r = ws.blocks[rows[u]];
+          c0[u] = r.W.col(0).dot(w) + r.K.row(0).dot(y[r.leg]);
+          t[u] = target[rows[u]];
+          old[u] = lambda[rows[u]].x();
+        }
+        c0 -= G * old;  // rows past k: identity and zeros
+        const Vec3 next = SolveNormalRows(G, c0, t, k);
+        for (int u = 0; u < k; ++u) {
+          const ConstraintBlock& r = ws.blocks[rows[u]];
+          const double delta = next[u] - old[u];
+          w.noalias() += r.W.col(0) * delta;
+          y[r.leg].noalias() += r.Jl.row(0).transpose() * delta;
+          lambda[rows[u]].x() = next[u];
+          largest = std::max(largest, std::abs(delta));
+        }
+        continue;
+      }
       double c = blk.W.col(0).dot(w);
       if (blk.leg >= 0) c += blk.K.row(0).dot(y[blk.leg]);
       const double c0 = c - blk.G(0, 0) * lambda[i].x();

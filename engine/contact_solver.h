@@ -24,12 +24,15 @@ void BuildConstraints(const Model& model, const VecV& v_free, Data* data);
 /// model.options.contact_tolerance (or contact_iterations sweeps). Each contact gets the exact
 /// solution of its own 3x3 problem given the others: no impulse if it separates, else sticking if
 /// that stays inside the cone |lambda_t| <= mu lambda_n, else sliding on the cone with the
-/// friction opposing the slip. Returns the generalised impulse J^T lambda (kNv x 1).
+/// friction opposing the slip. A foot with several contacts is one block: its primary's cone and
+/// its secondaries' normal rows solved together exactly (engine/contact.h, ConstraintBlock).
+/// Returns the generalised impulse J^T lambda (kNv x 1).
 VecV SolveConstraints(const Model& model, Data* data);
 
 /// Generalised pseudo-impulse that pushes penetrating contacts out by penetration_recovery of
 /// their depth beyond penetration_slop (normal rows only, split from the velocities so that no
-/// kinetic energy is added). Returns J_n^T lambda_p (kNv x 1), zero when nothing penetrates.
+/// kinetic energy is added; a foot's normal rows solved together exactly). Returns J_n^T lambda_p
+/// (kNv x 1), zero when nothing penetrates.
 VecV PositionCorrection(const Model& model, const Data& data);
 
 /// Records this step's contacts and impulses for the next step's warm start, and the contact

@@ -1,25 +1,8 @@
 #include "engine/data.h"
 
-#include "engine/body_collision.h"
-
 namespace springbok::engine {
 
 static_assert(alignof(Data) == 64, "see the comment on Data");
-
-CollisionScratch::CollisionScratch() = default;
-CollisionScratch::~CollisionScratch() = default;
-CollisionScratch::CollisionScratch(const CollisionScratch&) {}
-CollisionScratch& CollisionScratch::operator=(const CollisionScratch&) {
-  workspace_.reset();
-  return *this;
-}
-CollisionScratch::CollisionScratch(CollisionScratch&&) noexcept = default;
-CollisionScratch& CollisionScratch::operator=(CollisionScratch&&) noexcept = default;
-
-BodyCollisionWorkspace* CollisionScratch::Get(const Model& model) {
-  if (workspace_ == nullptr) workspace_ = std::make_unique<BodyCollisionWorkspace>(model);
-  return workspace_.get();
-}
 
 Data::Data(const Model& model)
     : q(NeutralConfiguration()),

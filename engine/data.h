@@ -6,7 +6,6 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <array>
-#include <memory>
 
 #include "engine/contact.h"
 #include "engine/joint_spring.h"
@@ -24,26 +23,6 @@ struct ArrowFactor {
   std::array<Mat3, kNumLegs> D_inv;                           // D_l^-1
   std::array<Eigen::Matrix<double, 6, 3>, kNumLegs> B_D_inv;  // B_l D_l^-1
   Eigen::LLT<Mat6> schur;                                     // Cholesky of S
-};
-
-struct BodyCollisionWorkspace;
-
-/// Per-robot scratch of the body-shape collision (FCL objects, engine/body_collision.h), made on
-/// first use. It is a cache, not state: a copied Data starts with a fresh one.
-class CollisionScratch {
- public:
-  CollisionScratch();
-  ~CollisionScratch();
-  CollisionScratch(const CollisionScratch&);
-  CollisionScratch& operator=(const CollisionScratch&);
-  CollisionScratch(CollisionScratch&&) noexcept;
-  CollisionScratch& operator=(CollisionScratch&&) noexcept;
-
-  /// The workspace for `model`, built on the first call (allocates then, never after).
-  BodyCollisionWorkspace* Get(const Model& model);
-
- private:
-  std::unique_ptr<BodyCollisionWorkspace> workspace_;
 };
 
 /// Aligned to a cache line: with -march=native, Eigen's vectorised kernels on fixed-size members
@@ -99,7 +78,6 @@ struct alignas(64) Data {
   std::array<bool, kNumLegs> foot_contact;            // foot pushed on the ground this step
   std::array<Vec3, kNumBodies> body_contact_force_W;  // total contact force per body, W (N)
   VecJ joint_limit_torque;                            // torque of the joint-limit constraints
-  CollisionScratch collision_scratch;
 
   // ---- workspaces of the recursive algorithms ----------------------------------------------
   std::array<Motion, kNumBodies> a_body;  // spatial accelerations (RNEA, ABA)

@@ -35,6 +35,15 @@ constexpr double kGoldenTolerance = 1e-9;
 constexpr int kRowCache = 8;
 // Below this distance [m] the direction to the nearest point is noise: use the surface normal.
 constexpr double kTinyDistance = 1e-10;
+// A point within this of a feature [m] lies on it (NearestTerrainFeatures' local-minimum test;
+// the features' nearest points are exact to ~1e-13 m).
+constexpr double kOnFeatureTolerance = 1e-9;
+// Feature points collected per query before the selection (the farthest dropped beyond): a
+// window of 3 x 3 cells has 9 tops and 12 walls.
+constexpr int kMaxFeatureCandidates = 24;
+// Two contacts of a foot whose normals are within 15 degrees are one constraint for the solver
+// (their sphere points are within 2 r sin 7.5 deg = 7.8 mm): the farther is dropped.
+constexpr double kDuplicateNormalCos = 0.9659258262890683;  // cos 15 deg
 
 // Corner heights [m] of the surface of cell (i, j), for any (i, j): cells outside the grid are
 // the border continued by clamping exactly as Height() continues it (smooth: vertex indices
@@ -308,6 +317,180 @@ bool WallNearest(double perp, double qt, double qz, double h, double la0, double
   return true;
 }
 
+// The terrain near a query point, in the window's coordinates: metres relative to vertex (0, 0),
+// the point moved in from far beyond the border as NearestTerrainPoint explains.
+struct Window {
+  double h = 0.0;                      // cell size (m)
+  double qx = 0.0, qy = 0.0;           // the query point (m)
+  double qz = 0.0;                     // its height (m, absolute)
+  int i0 = 0, i1 = 0, j0 = 0, j1 = 0;  // cells whose footprint comes within the radius
+};
+
+Window WindowAround(const Heightfield& terrain, const Vec3& p_W, double radius) {
+  Window w;
+  w.h = terrain.cell_size();
+  // Past the border the terrain does not vary across it, so a point farther out than the search
+  // window is moved in to just beyond the border: distances and offsets are unchanged and cell
+  // indices stay small.
+  const double x_far = (terrain.nx() - 1) * w.h + radius + w.h;
+  const double y_far = (terrain.ny() - 1) * w.h + radius + w.h;
+  w.qx = std::clamp(p_W.x() - terrain.origin().x(), -(radius + w.h), x_far);
+  w.qy = std::clamp(p_W.y() - terrain.origin().y(), -(radius + w.h), y_far);
+  w.qz = p_W.z();
+  const double inv_h = 1.0 / w.h;
+  w.i0 = static_cast<int>(std::floor((w.qx - radius) * inv_h));
+  w.i1 = static_cast<int>(std::floor((w.qx + radius) * inv_h));
+  w.j0 = static_cast<int>(std::floor((w.qy - radius) * inv_h));
+  w.j1 = static_cast<int>(std::floor((w.qy + radius) * inv_h));
+  return w;
+}
+
+// One surface feature (file comment): the top of cell (i, j), or the wall on its low-x edge
+// (plane x = i h, along y over the cell) or on its low-y edge (plane y = j h, along x).
+struct Feature {
+  enum class Kind { kTop, kWallX, kWallY };
+  Kind kind = Kind::kTop;
+  int i = 0, j = 0;
+  CellSurface top;                                    // kTop
+  double la0 = 0.0, la1 = 0.0, lb0 = 0.0, lb1 = 0.0;  // walls: the two edge height lines
+};
+
+// Calls sink->Top(feature, q) for the top of every cell of the window and sink->Wall(feature,
+// perp, qt, q) for the walls between them (q: the query in the cell's local metres; perp, qt:
+// its offset from the wall's plane and its coordinate along the wall). Rows of up to kRowCache
+// cells keep their surfaces for the walls of the next row.
+template <typename Sink>
+void VisitFeatures(const Heightfield& terrain, const Window& w, Sink* sink) {
+  const double h = w.h;
+  const bool cache_rows = w.i1 - w.i0 < kRowCache;
+  std::array<CellSurface, kRowCache> row_below;
+  Feature f;
+  for (int j = w.j0; j <= w.j1; ++j) {
+    CellSurface left;
+    for (int i = w.i0; i <= w.i1; ++i) {
+      const CellSurface s = SurfaceOf(terrain, i, j);
+      const Vec3 q(w.qx - i * h, w.qy - j * h, w.qz);  // p in the cell's local metres
+      f.i = i;
+      f.j = j;
+      f.kind = Feature::Kind::kTop;
+      f.top = s;
+      sink->Top(f, q);
+      // Wall on the cell's low-x edge (plane X = 0, along Y), against cell (i-1, j).
+      if (i > w.i0) {
+        f.kind = Feature::Kind::kWallX;
+        f.la0 = left.z10;
+        f.la1 = left.z11;
+        f.lb0 = s.z00;
+        f.lb1 = s.z01;
+        sink->Wall(f, q.x(), q.y(), q);
+      }
+      // Wall on the cell's low-y edge (plane Y = 0, along X), against cell (i, j-1).
+      if (j > w.j0) {
+        const CellSurface below = cache_rows ? row_below[i - w.i0] : SurfaceOf(terrain, i, j - 1);
+        f.kind = Feature::Kind::kWallY;
+        f.la0 = below.z01;
+        f.la1 = below.z11;
+        f.lb0 = s.z00;
+        f.lb1 = s.z10;
+        sink->Wall(f, q.y(), q.x(), q);
+      }
+      if (cache_rows) row_below[i - w.i0] = s;
+      left = s;
+    }
+  }
+}
+
+// The wall feature's nearest point to q (cell-local), as the offset from it to q, into *best
+// when nearer than best->dist2.
+void OfferWall(const Feature& f, double h, double perp, double qt, const Vec3& q, Nearest* best) {
+  double t = 0.0, z = 0.0;
+  if (!WallNearest(perp, qt, q.z(), h, f.la0, f.la1, f.lb0, f.lb1, best->dist2, &t, &z)) return;
+  if (f.kind == Feature::Kind::kWallX) {
+    Offer(q.x(), q.y() - t, q.z() - z, best);
+  } else {
+    Offer(q.x() - t, q.y(), q.z() - z, best);
+  }
+}
+
+// NearestTerrainPoint's sink: the one nearest point, each feature pruned by the best so far.
+struct NearestSink {
+  double h;
+  Nearest best;
+  void Top(const Feature& f, const Vec3& q) { OfferTop(f.top, h, q, &best); }
+  void Wall(const Feature& f, double perp, double qt, const Vec3& q) {
+    OfferWall(f, h, perp, qt, q, &best);
+  }
+};
+
+// Whether the window point p lies on feature f (to kOnFeatureTolerance).
+bool OnFeature(const Feature& f, double h, const Vec3& p) {
+  if (f.kind == Feature::Kind::kTop) {
+    const double X = p.x() - f.i * h, Y = p.y() - f.j * h;
+    if (X < -kOnFeatureTolerance || X > h + kOnFeatureTolerance || Y < -kOnFeatureTolerance ||
+        Y > h + kOnFeatureTolerance) {
+      return false;
+    }
+    const CellSurface& s = f.top;
+    double z = s.z00;
+    if (!s.flat) {
+      const Bilinear patch{s.z00, (s.z10 - s.z00) / h, (s.z01 - s.z00) / h,
+                           (s.z11 - s.z10 - s.z01 + s.z00) / (h * h)};
+      z = patch.Z(std::clamp(X, 0.0, h), std::clamp(Y, 0.0, h));
+    }
+    return std::abs(p.z() - z) <= kOnFeatureTolerance;
+  }
+  const bool along_y = f.kind == Feature::Kind::kWallX;
+  const double perp = along_y ? p.x() - f.i * h : p.y() - f.j * h;
+  const double t = along_y ? p.y() - f.j * h : p.x() - f.i * h;
+  if (std::abs(perp) > kOnFeatureTolerance || t < -kOnFeatureTolerance ||
+      t > h + kOnFeatureTolerance) {
+    return false;
+  }
+  const double u = std::clamp(t, 0.0, h) / h;
+  const double za = f.la0 + u * (f.la1 - f.la0), zb = f.lb0 + u * (f.lb1 - f.lb0);
+  return p.z() >= std::min(za, zb) - kOnFeatureTolerance &&
+         p.z() <= std::max(za, zb) + kOnFeatureTolerance;
+}
+
+// NearestTerrainFeatures' sink: the nearest point of every feature within the radius (the
+// farthest dropped when more than kMaxFeatureCandidates are found).
+struct FeatureSink {
+  struct Candidate {
+    Feature feature;
+    double dist2 = 0.0;
+    Vec3 delta = Vec3::Zero();  // query minus the feature's nearest point (m)
+  };
+  double h;
+  double radius2;
+  std::array<Candidate, kMaxFeatureCandidates> candidates;
+  int count = 0;
+
+  void Keep(const Feature& f, const Nearest& found) {
+    if (!(found.dist2 < radius2)) return;
+    int slot = count;
+    if (count < kMaxFeatureCandidates) {
+      ++count;
+    } else {
+      slot = 0;
+      for (int k = 1; k < count; ++k) {
+        if (candidates[k].dist2 > candidates[slot].dist2) slot = k;
+      }
+      if (!(found.dist2 < candidates[slot].dist2)) return;
+    }
+    candidates[slot] = {f, found.dist2, found.delta};
+  }
+  void Top(const Feature& f, const Vec3& q) {
+    Nearest found{radius2, Vec3::Zero()};
+    OfferTop(f.top, h, q, &found);
+    Keep(f, found);
+  }
+  void Wall(const Feature& f, double perp, double qt, const Vec3& q) {
+    Nearest found{radius2, Vec3::Zero()};
+    OfferWall(f, h, perp, qt, q, &found);
+    Keep(f, found);
+  }
+};
+
 }  // namespace
 
 TerrainProximity NearestTerrainPoint(const Heightfield& terrain, const Vec3& p_W,
@@ -326,51 +509,11 @@ TerrainProximity NearestTerrainPoint(const Heightfield& terrain, const Vec3& p_W
   const double cap = inside ? std::max(max_distance, kDeepSearchCells * h) : max_distance;
   const double radius = std::min(std::abs(vertical), cap);
   // Only points closer than the vertical one and within the cap can matter: cells that cannot
-  // beat both are skipped (the vertical point is kept when none does).
-  Nearest best{radius * radius, Vec3(0.0, 0.0, vertical)};
-
-  // p relative to vertex (0, 0) [m]. Past the border the terrain does not vary across it, so a
-  // point farther out than the search window is moved in to just beyond the border: distances
-  // and offsets are unchanged and cell indices stay small.
-  const double x_far = (terrain.nx() - 1) * h + radius + h;
-  const double y_far = (terrain.ny() - 1) * h + radius + h;
-  const double qx = std::clamp(p_W.x() - terrain.origin().x(), -(radius + h), x_far);
-  const double qy = std::clamp(p_W.y() - terrain.origin().y(), -(radius + h), y_far);
-  const double qz = p_W.z();
-
-  // Every cell whose footprint comes within `radius` of p, and the walls between them. Rows of
-  // up to kRowCache cells keep their surfaces for the walls of the next row.
-  const double inv_h = 1.0 / h;
-  const int i0 = static_cast<int>(std::floor((qx - radius) * inv_h));
-  const int i1 = static_cast<int>(std::floor((qx + radius) * inv_h));
-  const int j0 = static_cast<int>(std::floor((qy - radius) * inv_h));
-  const int j1 = static_cast<int>(std::floor((qy + radius) * inv_h));
-  const bool cache_rows = i1 - i0 < kRowCache;
-  std::array<CellSurface, kRowCache> row_below;
-  double t = 0.0, z = 0.0;
-  for (int j = j0; j <= j1; ++j) {
-    CellSurface left;
-    for (int i = i0; i <= i1; ++i) {
-      const CellSurface s = SurfaceOf(terrain, i, j);
-      const Vec3 q(qx - i * h, qy - j * h, qz);  // p in the cell's local metres
-      OfferTop(s, h, q, &best);
-      // Wall on the cell's low-x edge (plane X = 0, along Y), against cell (i-1, j).
-      if (i > i0 &&
-          WallNearest(q.x(), q.y(), qz, h, left.z10, left.z11, s.z00, s.z01, best.dist2, &t, &z)) {
-        Offer(q.x(), q.y() - t, qz - z, &best);
-      }
-      // Wall on the cell's low-y edge (plane Y = 0, along X), against cell (i, j-1).
-      if (j > j0) {
-        const CellSurface below = cache_rows ? row_below[i - i0] : SurfaceOf(terrain, i, j - 1);
-        if (WallNearest(q.y(), q.x(), qz, h, below.z01, below.z11, s.z00, s.z10, best.dist2, &t,
-                        &z)) {
-          Offer(q.x() - t, q.y(), qz - z, &best);
-        }
-      }
-      if (cache_rows) row_below[i - i0] = s;
-      left = s;
-    }
-  }
+  // beat both are skipped (the vertical point is kept when none does). Every cell whose
+  // footprint comes within `radius` of p is visited, and the walls between them.
+  NearestSink sink{h, Nearest{radius * radius, Vec3(0.0, 0.0, vertical)}};
+  VisitFeatures(terrain, WindowAround(terrain, p_W, radius), &sink);
+  const Nearest& best = sink.best;
 
   const double dist = best.delta.norm();
   out.distance = inside ? -dist : dist;
@@ -383,9 +526,76 @@ TerrainProximity NearestTerrainPoint(const Heightfield& terrain, const Vec3& p_W
   return out;
 }
 
+int NearestTerrainFeatures(const Heightfield& terrain, const Vec3& p_W, double max_distance,
+                           std::array<TerrainProximity, kMaxFeatureContacts>* out) {
+  if (!p_W.allFinite()) return 0;
+  const Window w = WindowAround(terrain, p_W, max_distance);
+  // A level window (every cell's top flat at one height, so no walls either; most of a flat
+  // tile): the one feature point is straight below. Checking costs a few cell reads, less than
+  // the search (BM_CollideFeetFlat, four standing feet: 0.25 us with this, 0.90 us with the
+  // search below, 0.29 us for the former one-nearest-point search).
+  bool level = true;
+  const double z_level = SurfaceOf(terrain, w.i0, w.j0).z00;
+  for (int j = w.j0; j <= w.j1 && level; ++j) {
+    for (int i = w.i0; i <= w.i1 && level; ++i) {
+      const CellSurface s = SurfaceOf(terrain, i, j);
+      level = s.flat && s.z00 == z_level;
+    }
+  }
+  const bool inside = level ? p_W.z() < z_level : p_W.z() < terrain.Height(p_W.x(), p_W.y());
+  // Inside the terrain: the one shortest way out (see the header).
+  if (inside) {
+    (*out)[0] = NearestTerrainPoint(terrain, p_W, max_distance);
+    return 1;
+  }
+  if (level) {
+    const double d = p_W.z() - z_level;
+    if (!(d < max_distance)) return 0;
+    (*out)[0] = {d, Vec3(p_W.x(), p_W.y(), z_level), Vec3::UnitZ()};
+    return 1;
+  }
+  FeatureSink sink{w.h, max_distance * max_distance, {}, 0};
+  VisitFeatures(terrain, w, &sink);
+  auto& cands = sink.candidates;
+  // Nearest first (insertion sort: a handful of candidates; stable, so ties keep the visiting
+  // order and the result is deterministic).
+  for (int k = 1; k < sink.count; ++k) {
+    for (int m = k; m > 0 && cands[m].dist2 < cands[m - 1].dist2; --m) {
+      std::swap(cands[m], cands[m - 1]);
+    }
+  }
+  std::array<double, kMaxFeatureCandidates> dist;
+  for (int k = 0; k < sink.count; ++k) dist[k] = std::sqrt(cands[k].dist2);
+  int num_out = 0;
+  const Vec3 q(w.qx, w.qy, w.qz);
+  for (int k = 0; k < sink.count && num_out < kMaxFeatureContacts; ++k) {
+    // Not a local minimum: the point also lies on a feature that has a strictly nearer point.
+    const Vec3 p = q - cands[k].delta;
+    bool covered = false;
+    for (int m = 0; m < k && !covered; ++m) {
+      covered = dist[m] < dist[k] - kOnFeatureTolerance && OnFeature(cands[m].feature, w.h, p);
+    }
+    if (covered) continue;
+    TerrainProximity prox;
+    prox.distance = dist[k];
+    prox.p_W = p_W - cands[k].delta;
+    prox.n_W = dist[k] > kTinyDistance ? Vec3(cands[k].delta / dist[k])
+                                       : terrain.Normal(prox.p_W.x(), prox.p_W.y());
+    // Nearly the same normal as a nearer kept point: a redundant constraint.
+    bool redundant = false;
+    for (int m = 0; m < num_out && !redundant; ++m) {
+      redundant = prox.n_W.dot((*out)[m].n_W) > kDuplicateNormalCos;
+    }
+    if (redundant) continue;
+    (*out)[num_out++] = prox;
+  }
+  return num_out;
+}
+
 void CollideFeet(const Model& model, const Heightfield& terrain, const Data& data,
                  ContactSet* contacts) {
   const double r = model.foot_radius;
+  std::array<TerrainProximity, kMaxFeatureContacts> features;
   for (int leg = 0; leg < kNumLegs; ++leg) {
     const Vec3& c = data.p_WF[leg];
     // Speculative margin: the distance the foot can travel in this step (with headroom for the
@@ -394,16 +604,19 @@ void CollideFeet(const Model& model, const Heightfield& terrain, const Data& dat
     const Motion& v_S = data.v_body[shank];
     const double speed = (v_S.lin + v_S.ang.cross(model.foot_offset[leg])).norm();
     const double margin = model.options.contact_margin + 1.5 * model.options.dt * speed;
-    const TerrainProximity prox = NearestTerrainPoint(terrain, c, r + margin);
-    if (!(prox.distance - r < margin)) continue;  // also drops a non-finite foot (+inf)
-    Contact contact;
-    contact.body = shank;  // the KFE body
-    contact.leg = leg;
-    contact.shape = -1;
-    contact.n_W = prox.n_W;
-    contact.p_W = c - r * prox.n_W;
-    contact.depth = r - prox.distance;
-    contacts->Add(contact);
+    const int n = NearestTerrainFeatures(terrain, c, r + margin, &features);
+    for (int k = 0; k < n; ++k) {
+      const TerrainProximity& prox = features[k];
+      if (!(prox.distance - r < margin)) continue;
+      Contact contact;
+      contact.body = shank;  // the KFE body
+      contact.leg = leg;
+      contact.shape = -1;
+      contact.n_W = prox.n_W;
+      contact.p_W = c - r * prox.n_W;
+      contact.depth = r - prox.distance;
+      contacts->Add(contact);
+    }
   }
 }
 

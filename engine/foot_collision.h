@@ -1,5 +1,6 @@
-// Foot spheres against the heightfield, analytically: the nearest point of the terrain surface to
-// each foot centre, and one contact per foot closer than the detection margin.
+// Foot spheres against the heightfield, analytically: the nearest point of each surface feature
+// of the terrain near each foot centre, and up to kMaxFeatureContacts contacts per foot closer
+// than the detection margin.
 //
 // Surface model. The terrain is the solid S = {(x, y, z) : z <= Height(x, y)} of
 // terrains::Heightfield (border continued by clamping, as Height() does). Its boundary is made of
@@ -11,7 +12,27 @@
 // Distances are measured to this boundary in 3D, so a foot against a stair riser gets a
 // horizontal normal, one over a step edge the rounded-edge normal, and one inside a block is
 // pushed out the shortest way (through a wall or the top).
+//
+// Several contacts per foot. One contact (the nearest point) lets a foot that stands on a tread
+// and slides into the riser, or sits in a valley of rough ground, reach the second surface
+// unconstrained: it is caught a step late, up to speed * dt deep (the 100k-step stress test of
+// tests/engine/contact_test.cc, deepest contact: 2.2-4.4 cm on rough, stairs_down and obstacles
+// before this scheme, 1.5-1.9 cm with it; flat ground 1.7 cm either way). So each foot gets the
+// nearest point of every feature (cell top, wall) within its detection range that is a local
+// minimum of the distance to the whole surface, up to kMaxFeatureContacts, nearest first. A
+// feature's nearest point is not a local minimum when it also lies on another feature with a
+// strictly nearer point (the nearest point of a floor cell on its edge with a coplanar neighbour,
+// of a tread on the riser below it); among the rest, one whose normal is within 15 degrees of a
+// nearer kept one is dropped as redundant. A foot in a stair corner thus gets the tread and the
+// riser, one on a flat floor or a ridge exactly one. Where every cell within range is level at one
+// height (most of a flat tile) the point straight below is the answer without a search, which keeps
+// flat ground as cheap as one nearest point. The contact solver gives the nearest point the
+// friction cone and the others only their normal rows, and solves a foot's contacts together
+// (engine/contact.h, ConstraintBlock).
+
 #pragma once
+
+#include <array>
 
 #include "engine/contact.h"
 #include "engine/data.h"
@@ -46,15 +67,28 @@ struct TerrainProximity {
 TerrainProximity NearestTerrainPoint(const terrains::Heightfield& terrain, const Vec3& p_W,
                                      double max_distance);
 
+/// Most contacts one foot gets (file comment).
+inline constexpr int kMaxFeatureContacts = kMaxFootContacts;
+
+/// The nearest point of each distinct surface feature within max_distance [m] of p_W [m, W] that
+/// is a local minimum of the distance to the surface (file comment), nearest first, at most
+/// kMaxFeatureContacts, each as NearestTerrainPoint reports it (distance >= 0). A point inside
+/// the terrain gets the one shortest way out, NearestTerrainPoint(p_W, max_distance) (negative
+/// distance, at any depth). Returns how many were written to *out; 0 for a non-finite p_W or when
+/// no feature is within max_distance. Never allocates.
+int NearestTerrainFeatures(const terrains::Heightfield& terrain, const Vec3& p_W,
+                           double max_distance,
+                           std::array<TerrainProximity, kMaxFeatureContacts>* out);
+
 /// Foot-sphere contacts: for each leg l with foot centre c = data.p_WF[l] (from
-/// ForwardKinematics) and radius r = model.foot_radius, the nearest terrain point
-/// (NearestTerrainPoint with max_distance r + margin). The margin is contact_margin plus 1.5 dt
-/// times the foot centre's speed (from data.v_body), so that a foot faster than margin / dt is
-/// still caught the step before it reaches the surface. When the gap d - r < margin (d the signed
-/// distance of c), adds a Contact: body = the leg's shank (1 + 3 l + 2), leg = l, shape = -1,
-/// n_W = the unit normal out of the terrain (towards c when c is outside, away from it when
-/// inside), p_W = c - r n_W (the sphere's deepest point), depth = r - d [m] (> 0 overlapping).
-/// Feet with a non-finite centre get no contact.
+/// ForwardKinematics) and radius r = model.foot_radius, the nearest points of the terrain's
+/// features (NearestTerrainFeatures with max_distance r + margin), each a contact. The margin is
+/// contact_margin plus 1.5 dt times the foot centre's speed (from data.v_body), so that a foot
+/// faster than margin / dt is still caught the step before it reaches the surface. For each feature
+/// point whose gap d - r < margin (d the signed distance of c to it), adds a Contact: body = the
+/// leg's shank (1 + 3 l + 2), leg = l, shape = -1, n_W = the unit normal out of the terrain
+/// (towards c when c is outside, away from it when inside), p_W = c - r n_W (the sphere's deepest
+/// point), depth = r - d [m] (> 0 overlapping). Feet with a non-finite centre get no contact.
 /// Appends to *contacts (does not clear it); never allocates.
 void CollideFeet(const Model& model, const terrains::Heightfield& terrain, const Data& data,
                  ContactSet* contacts);

@@ -48,7 +48,7 @@ void StepImpl(const Model& model, const terrains::Heightfield* terrain, Data* da
   if (terrain != nullptr) {
     CollideFeet(model, *terrain, *data, &data->contacts);
     if (!model.collision_shapes.empty()) {
-      CollideBodies(model, *terrain, *data, data->collision_scratch.Get(model), &data->contacts);
+      CollideBodies(model, *terrain, *data, &data->contacts);
     }
   }
 

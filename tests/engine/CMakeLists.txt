@@ -7,3 +7,4 @@ springbok_add_test(step_test step_test.cc springbok_robots springbok_alloc_count
 springbok_add_test(contact_test contact_test.cc springbok_robots springbok_alloc_counter TBB::tbb)
 springbok_add_test(foot_collision_test foot_collision_test.cc springbok_robots springbok_alloc_counter)
 springbok_add_test(body_collision_test body_collision_test.cc springbok_robots springbok_alloc_counter)
+springbok_add_test(fcl_adapter_test fcl_adapter_test.cc springbok_fcl_adapter)

@@ -1,6 +1,6 @@
 // Body-shape collision against the heightfield, checked on analytic cases: shapes lying on or
 // sunk into flat and tilted ground, pushed into a step riser, a rotated box corner, near misses
-// within the margin, FCL's normal convention, culling without allocation, and invariants of
+// within the margin, culling without allocation, and invariants of
 // every contact on random terrain; capsules also across a V-shaped valley and on random rough
 // ground against a brute-force depth (no missed penetration), and without allocating.
 #include "engine/body_collision.h"
@@ -13,8 +13,9 @@
 #include <random>
 #include <vector>
 
-#include "engine/fcl_adapter.h"
+#include "engine/kinematics.h"
 #include "robots/anymal_c.h"
+#include "terrains/generators.h"
 #include "tests/support/alloc_counter.h"
 
 namespace springbok::engine {
@@ -71,9 +72,8 @@ Heightfield Flat(double cs, Interpolation mode) {
 ContactSet Collide(const Model& model, const Heightfield& terrain, const Transform& X_WB) {
   Data data(model);
   data.X_WB[0] = X_WB;
-  BodyCollisionWorkspace ws(model);
   ContactSet contacts;
-  CollideBodies(model, terrain, data, &ws, &contacts);
+  CollideBodies(model, terrain, data, &contacts);
   return contacts;
 }
 
@@ -149,6 +149,65 @@ INSTANTIATE_TEST_SUITE_P(CellSizesAndModes, BoxRestingTest,
                                            std::make_tuple(2.0, Interpolation::kSmooth),
                                            std::make_tuple(0.05, Interpolation::kBlocky)));
 
+// A stepping stone: blocky cells of 0.1 m, a stone 0.3 m high over [x0, x1] x [y0, y1] (on cell
+// lines), the rest 0.5 m lower.
+Heightfield Stone(double x0, double x1, double y0, double y1) {
+  return Grid(
+      41, 0.1,
+      [=](double x, double y) {
+        const double e = 1e-9;
+        return x >= x0 - e && x < x1 - e && y >= y0 - e && y < y1 - e ? 0.3 : -0.2;
+      },
+      Interpolation::kBlocky);
+}
+
+// A level box lowered 1 cm onto a stone smaller than its bottom face, under its middle: no box
+// corner or edge reaches the stone, only the stone's top edges poke into the bottom face. Its
+// contacts are the stone's four top corners, 1 cm deep, normal up.
+TEST(BodyCollisionTest, StoneUnderTheBoxBottomGetsItsCorners) {
+  const Vec3 half(0.5, 0.15, 0.08);
+  const double sink = 0.01;
+  const Model model = ModelWith({Box(half, Transform::Identity())});
+  const ContactSet cs = Collide(model, Stone(-0.1, 0.1, -0.1, 0.1),
+                                Pose(Mat3::Identity(), Vec3(0.013, 0.021, 0.3 + half.z() - sink)));
+  ASSERT_EQ(cs.count, 4);
+  const std::vector<Vec3> stone_corners = {Vec3(-0.1, -0.1, 0.3 - sink),
+                                           Vec3(0.1, -0.1, 0.3 - sink), Vec3(-0.1, 0.1, 0.3 - sink),
+                                           Vec3(0.1, 0.1, 0.3 - sink)};
+  for (int k = 0; k < cs.count; ++k) {
+    const Contact& c = cs.contacts[k];
+    EXPECT_NEAR((c.n_W - Vec3::UnitZ()).norm(), 0.0, kTol);
+    EXPECT_NEAR(c.depth, sink, kTol);
+    // The robot's point: on the box's bottom face, above a stone corner.
+    EXPECT_NEAR(DistanceToNearest(c.p_W, stone_corners), 0.0, kTol);
+  }
+}
+
+// A level box 1 cm into a stone whose edge (x = 0.1) crosses under its bottom face, 12.5 cm of
+// the box over the stone and the rest over the gap (its edge samples 2.5 cm from the stone's wall
+// on either side): contacts 1 cm deep with normal up,
+// among them the two points where the stone's edge leaves the bottom face (y = +-half.y).
+TEST(BodyCollisionTest, BoxOverSteppingStoneEdgeGetsContactsOnTheEdge) {
+  const Vec3 half(0.5, 0.15, 0.08);
+  const double sink = 0.01, cy = 0.021;
+  const Model model = ModelWith({Box(half, Transform::Identity())});
+  const ContactSet cs =
+      Collide(model, Stone(-1.5, 0.1, -1.5, 1.5),
+              Pose(Mat3::Identity(), Vec3(-0.025 + half.x(), cy, 0.3 + half.z() - sink)));
+  ASSERT_GE(cs.count, 3);
+  int on_edge = 0;
+  for (int k = 0; k < cs.count; ++k) {
+    const Contact& c = cs.contacts[k];
+    EXPECT_NEAR((c.n_W - Vec3::UnitZ()).norm(), 0.0, kTol);
+    EXPECT_NEAR(c.depth, sink, kTol);
+    EXPECT_LE(c.p_W.x(), 0.1 + kTol);  // over the stone
+    if (std::abs(c.p_W.x() - 0.1) < kTol && std::abs(std::abs(c.p_W.y() - cy) - half.y()) < kTol) {
+      ++on_edge;
+    }
+  }
+  EXPECT_EQ(on_edge, 2);
+}
+
 // A blocky step: cells at x >= 0 are 0.2 m high, the rest at 0. Shapes pushed 1 cm into the
 // riser (at x = 0), clear of the lower floor.
 Heightfield Step() {
@@ -191,15 +250,14 @@ TEST(BodyCollisionTest, ShapesHighAboveTheTerrainAreCulledWithoutAllocating) {
                                  Box(Vec3(0.25, 0.12, 0.08), Transform::Identity())});
   Data data(model);
   data.X_WB[0] = Pose(Mat3::Identity(), Vec3(0.0, 0.0, 0.3));
-  BodyCollisionWorkspace ws(model);
   ContactSet contacts;
   testing::AllocationScope scope;
-  CollideBodies(model, terrain, data, &ws, &contacts);
+  CollideBodies(model, terrain, data, &contacts);
   EXPECT_EQ(scope.Count(), 0);
   EXPECT_EQ(contacts.count, 0);
   // The same shapes lowered onto the ground do collide (the culled call was not vacuous).
   data.X_WB[0].p.z() = 0.079;
-  CollideBodies(model, terrain, data, &ws, &contacts);
+  CollideBodies(model, terrain, data, &contacts);
   EXPECT_GT(contacts.count, 0);
 }
 
@@ -259,49 +317,6 @@ TEST(BodyCollisionTest, GapWithinTheMarginIsAContactWithNegativeDepth) {
   ASSERT_GE(near.count, 1);
   for (int k = 0; k < near.count; ++k) EXPECT_NEAR(near.contacts[k].depth, -gap, kTol);
   EXPECT_EQ(Collide(model, terrain, Pose(Mat3::Identity(), Vec3(0, 0, r + 1.4 * margin))).count, 0);
-}
-
-// FCL reports normals from o1 to o2 (robot to terrain) and, on its GJK/EPA path, negated
-// depths; the adapter must flip the normals so that they point from the terrain into the robot
-// (GJK/EPA and box-box paths) and report positive depths.
-TEST(FclAdapterTest, NormalPointsFromTheTerrainIntoTheRobot) {
-  fcl_adapter::ShapeGeometry capsule;
-  capsule.radius = 0.04;
-  capsule.half_length = 0.1;
-  fcl_adapter::ShapeGeometry box;
-  box.is_box = true;
-  box.half_extents[0] = box.half_extents[1] = box.half_extents[2] = 0.05;
-  const std::vector<fcl_adapter::ShapeGeometry> shapes = {capsule, box};
-  const fcl_adapter::ScenePtr scene = fcl_adapter::MakeScene(shapes, 0.0);
-
-  fcl_adapter::TerrainPiece triangle;  // z = 0, large
-  const double a[3] = {-1, -1, 0}, b[3] = {1, -1, 0}, c[3] = {0, 1, 0};
-  std::copy(a, a + 3, triangle.a);
-  std::copy(b, b + 3, triangle.b);
-  std::copy(c, c + 3, triangle.c);
-  fcl_adapter::TerrainPiece column;  // top at z = 0
-  column.is_box = true;
-  column.center[2] = -0.5;
-  column.half_extents[0] = column.half_extents[1] = column.half_extents[2] = 0.5;
-
-  const double identity[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
-  const double capsule_p[3] = {0.0, 0.0, 0.1 + 0.04 - 0.01};  // vertical, 1 cm deep
-  const double box_p[3] = {0.0, 0.0, 0.05 - 0.01};
-  std::vector<fcl_adapter::RawContact> out(8);
-  for (const fcl_adapter::TerrainPiece& piece : {triangle, column}) {
-    for (int shape = 0; shape < 2; ++shape) {
-      const int n = fcl_adapter::Collide(scene.get(), shape, identity,
-                                         shape == 0 ? capsule_p : box_p, {&piece, 1}, out);
-      ASSERT_GE(n, 1);
-      for (int k = 0; k < n; ++k) {
-        EXPECT_NEAR(out[k].n_W[2], 1.0, kTol) << "piece box " << piece.is_box << " shape " << shape;
-        // FCL's depth (boxes; triangles report an overlap test only).
-        if (piece.is_box) {
-          EXPECT_NEAR(out[k].depth, 0.01, kTol) << "shape " << shape;
-        }
-      }
-    }
-  }
 }
 
 // Random mixed terrain and random poses near it: every contact has a unit normal pointing into
@@ -515,6 +530,41 @@ TEST(BodyCollisionTest, YawedCapsuleEndPushedIntoBlockyRiserGetsHorizontalNormal
   EXPECT_NEAR(deepest->p_W.x(), push, kTol);
 }
 
+// The ANYmal C's own shapes (base box, thigh and shank capsules) at random poses touching
+// generated rough terrain and stepping stones make no heap allocation.
+TEST(BodyCollisionTest, RobotShapesOnRoughTerrainDoNotAllocate) {
+  const Model model = robots::AnymalC();
+  terrains::GeneratorParams params;
+  params.difficulty = 1.0;
+  params.platform_size = 0.0;
+  const Heightfield rough = terrains::Generate(terrains::TerrainType::kRough, params);
+  const Heightfield stones = terrains::Generate(terrains::TerrainType::kSteppingStones, params);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Data data(model);
+  ContactSet contacts;
+  int box_contacts = 0;
+  testing::AllocationScope scope;
+  for (int k = 0; k < 100; ++k) {
+    for (const Heightfield* terrain : {&rough, &stones}) {
+      data.q = NeutralConfiguration();
+      data.q.tail<kNumJoints>() = model.q_stand + 0.3 * VecJ::NullaryExpr([&] { return u(rng); });
+      const double x = 4.0 + 2.0 * u(rng), y = 4.0 + 2.0 * u(rng);
+      data.q[0] = x;
+      data.q[1] = y;
+      data.q[2] = terrain->Height(x, y) + 0.1 + 0.05 * u(rng);  // base box near the ground
+      const Eigen::Quaterniond quat(AxisAngle(Vec3(u(rng), u(rng), 2.0).normalized(), u(rng)));
+      data.q.segment<4>(3) << quat.w(), quat.x(), quat.y(), quat.z();
+      ForwardKinematics(model, &data);
+      contacts.Clear();
+      CollideBodies(model, *terrain, data, &contacts);
+      for (int c = 0; c < contacts.count; ++c) box_contacts += contacts.contacts[c].shape == 0;
+    }
+  }
+  EXPECT_EQ(scope.Count(), 0);
+  EXPECT_GT(box_contacts, 100);
+}
+
 TEST(BodyCollisionTest, TouchingCapsulesDoNotAllocate) {
   const Model model = ModelWith(
       {Capsule(0.04, 0.1, Pose(RotY(M_PI / 2), Vec3(0.0, 0.1, 0.0))),
@@ -523,7 +573,6 @@ TEST(BodyCollisionTest, TouchingCapsulesDoNotAllocate) {
   const Heightfield rough = RoughField(0.1, 0.04, 3);
   const Heightfield step = Step();
   Data data(model);
-  BodyCollisionWorkspace ws(model);
   ContactSet contacts;
   int touching = 0;
   testing::AllocationScope scope;
@@ -531,7 +580,7 @@ TEST(BodyCollisionTest, TouchingCapsulesDoNotAllocate) {
     data.X_WB[0] = Pose(AxisAngle(Vec3::UnitZ(), 0.1 * k), Vec3(0.02 * k - 0.5, 0.01 * k, 0.02));
     for (const Heightfield* terrain : {&rough, &step}) {
       contacts.Clear();
-      CollideBodies(model, *terrain, data, &ws, &contacts);
+      CollideBodies(model, *terrain, data, &contacts);
       touching += contacts.count > 0;
     }
   }

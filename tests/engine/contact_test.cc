@@ -11,6 +11,7 @@
 #include <random>
 #include <vector>
 
+#include "engine/contact_solver.h"
 #include "engine/kinematics.h"
 #include "engine/step.h"
 #include "robots/anymal_c.h"
@@ -193,14 +194,11 @@ TEST(ContactTest, ShankStopsAtStepWall) {
 // Check 5: 100k steps on each terrain type at difficulty 1 with random PD targets within the
 // joint limits, resampled every 20 ms: no NaN or Inf, penetration below 2 cm, kinetic energy
 // bounded. A robot that falls over is put back standing, so every terrain keeps being walked on.
-//
-// KNOWN FAILURE, disabled so that CI stays meaningful (the contacts issue stays open until it
-// passes; run it with --gtest_also_run_disabled_tests). Last measured: no NaN, kinetic energy
-// below 160 J everywhere, deepest penetration 1.4-1.9 cm on flat, hills and slopes but 2.0-4.0 cm
-// for feet on rough, stairs and obstacles (a foot gets one contact, its nearest surface point, so
-// a riser it slides into while the floor is nearer is caught one step late) and 11 cm for the
-// base box dropping between stepping stones.
-TEST(ContactTest, DISABLED_StressOnEveryTerrain) {
+// Last measured (Release): deepest penetration 1.41-1.86 cm (the deepest a foot on stairs_down;
+// 1.72 cm on the flat spawn platform of most tiles), kinetic energy at most 156 J. With one
+// contact per foot and FCL for the base box it failed: 2.2-4.4 cm for feet on rough, stairs and
+// obstacles, 7 cm for the base box between stepping stones.
+TEST(ContactTest, StressOnEveryTerrain) {
   const Model model = robots::AnymalC();
   for (terrains::TerrainType type : terrains::kAllTerrainTypes) {
     terrains::GeneratorParams params;
@@ -241,6 +239,90 @@ TEST(ContactTest, DISABLED_StressOnEveryTerrain) {
     EXPECT_LT(worst_depth, 0.02) << terrains::TerrainTypeName(type);
     EXPECT_LT(worst_energy, 2000.0) << terrains::TerrainTypeName(type);
   }
+}
+
+// A foot touching several terrain features (valleys of rough ground, stair corners) is solved as
+// one block (engine/contact.h). Check of that solve, independent of the solver's Delassus terms:
+// after each step, the contact velocities J v_next from the point Jacobians and the new velocity
+// satisfy every contact's conditions with its impulse: lambda_n >= 0, the normal velocity at
+// least the target (gap / dt for a gap, 0 for an overlap) and equal to it where lambda_n > 0;
+// the primary (or lone) contacts inside the Coulomb cone, not slipping when strictly inside and
+// slipping against the friction on its edge; secondaries without friction. The robots walk
+// randomly (PD targets resampled every 20 ms) on rough ground and stairs; the check must see
+// many feet with an active secondary.
+TEST(ContactTest, FootContactGroupsSatisfyTheContactConditions) {
+  const Model model = robots::AnymalC();
+  constexpr double kTol = 1e-4;  // m/s, and N s relative to lambda_n for the cone
+  int checked_groups = 0, active_secondaries = 0, unconverged = 0, steps = 0;
+  for (terrains::TerrainType type :
+       {terrains::TerrainType::kRough, terrains::TerrainType::kStairsUp}) {
+    terrains::GeneratorParams params;
+    params.difficulty = 1.0;
+    params.seed = 5;
+    const terrains::Heightfield terrain = terrains::Generate(type, params);
+    std::mt19937_64 rng(11);
+    for (int robot = 0; robot < 8; ++robot) {
+      Data d = StandingRobot(model, terrain, 0.4 * (robot % 4) - 0.6, 0.8 * (robot / 4) - 0.4);
+      for (int i = 0; i < 600; ++i) {
+        if (i % 4 == 0) {
+          for (int j = 0; j < kNumJoints; ++j) {
+            d.q_target[j] =
+                model.q_stand[j] + std::uniform_real_distribution<double>(-0.5, 0.5)(rng);
+          }
+        }
+        Step(model, terrain, &d);
+        ++steps;
+        const ContactSolverWorkspace& ws = d.solver;
+        if (ws.residual > model.options.contact_tolerance) {
+          ++unconverged;
+          continue;
+        }
+        for (int b = 0; b < ws.num_blocks; ++b) {
+          const ConstraintBlock& blk = ws.blocks[b];
+          if (blk.contact < 0) continue;
+          const Contact& c = d.contacts.contacts[blk.contact];
+          Eigen::Matrix<double, 3, 6> Jb;
+          Mat3 Jl;
+          PointJacobian(model, d, c.body, c.p_W, &Jb, &Jl);
+          Vec3 v_W = Jb * d.v.head<6>();
+          const int leg = c.body == 0 ? -1 : LegOfJoint(c.body - 1);
+          if (leg >= 0) v_W += Jl * d.v.segment<3>(6 + 3 * leg);
+          const double v_n = c.n_W.dot(v_W);
+          const Vec3 v_t = v_W - v_n * c.n_W;
+          const Vec3 impulse_W = blk.frame.transpose() * blk.lambda;
+          const double l_n = c.n_W.dot(impulse_W);
+          const Vec3 l_t = impulse_W - l_n * c.n_W;
+          const double target = c.depth < 0.0 ? c.depth / model.options.dt : 0.0;
+          SCOPED_TRACE(::testing::Message()
+                       << terrains::TerrainTypeName(type) << " robot " << robot << " step " << i
+                       << " block " << b << " of " << ws.num_blocks << " (body " << c.body
+                       << ", leg " << c.leg << ", primary " << blk.primary << ", secondaries "
+                       << blk.num_secondaries << "), lambda " << blk.lambda.transpose()
+                       << ", sweeps " << ws.iterations);
+          ASSERT_GE(l_n, -1e-12);
+          ASSERT_GE(v_n, target - kTol);
+          if (l_n > 1e-6) ASSERT_NEAR(v_n, target, kTol);
+          if (blk.primary >= 0) {
+            ASSERT_LT(l_t.norm(), 1e-12);  // a secondary has no friction
+            if (l_n > 1e-6) ++active_secondaries;
+            continue;
+          }
+          if (blk.num_secondaries > 0) ++checked_groups;
+          ASSERT_LE(l_t.norm(), blk.mu * l_n * (1.0 + 1e-9) + 1e-12);
+          if (l_n <= 1e-6) continue;
+          if (l_t.norm() < blk.mu * l_n * (1.0 - 1e-6)) {
+            ASSERT_LT(v_t.norm(), kTol);  // sticking
+          } else if (v_t.norm() > kTol) {
+            ASSERT_LT(v_t.normalized().dot(l_t.normalized()), -1.0 + 1e-6);  // against the slip
+          }
+        }
+      }
+    }
+  }
+  std::printf("%d steps: %d foot groups checked, %d active secondaries, %d steps unconverged\n",
+              steps, checked_groups, active_secondaries, unconverged);
+  EXPECT_GT(active_secondaries, 200);
+  EXPECT_LT(unconverged, steps / 100);
 }
 
 // Check 6: determinism. The same run twice gives identical bits, and many robots stepped on 1 and
@@ -297,6 +379,35 @@ TEST(ContactTest, StepWithContactsDoesNotAllocate) {
   const testing::AllocationScope scope;
   for (int i = 0; i < 100; ++i) Step(model, ground, &d);
   EXPECT_EQ(scope.Count(), 0);
+}
+
+// On every generated terrain, a robot dropped from 0.3 m under random PD targets, its base box
+// and legs hitting the ground (falls included), makes no heap allocation in the step.
+TEST(ContactTest, StepOnEveryTerrainDoesNotAllocate) {
+  const Model model = robots::AnymalC();
+  int body_contacts = 0;
+  for (terrains::TerrainType type : terrains::kAllTerrainTypes) {
+    terrains::GeneratorParams params;
+    params.difficulty = 1.0;
+    params.platform_size = 0.0;
+    const terrains::Heightfield terrain = terrains::Generate(type, params);
+    std::mt19937_64 rng(5);
+    Data d = StandingRobot(model, terrain);
+    d.q[2] += 0.3;
+    const testing::AllocationScope scope;
+    for (int i = 0; i < 300; ++i) {
+      if (i % 4 == 0) {
+        for (int j = 0; j < kNumJoints; ++j) {
+          d.q_target[j] =
+              std::uniform_real_distribution<double>(model.q_lower[j], model.q_upper[j])(rng);
+        }
+      }
+      Step(model, terrain, &d);
+      for (int c = 0; c < d.contacts.count; ++c) body_contacts += d.contacts.contacts[c].shape >= 0;
+    }
+    EXPECT_EQ(scope.Count(), 0) << terrains::TerrainTypeName(type);
+  }
+  EXPECT_GT(body_contacts, 0);
 }
 
 // External pushes move the base as F = m a in free flight.

@@ -131,6 +131,54 @@ TEST_F(FootCollisionTest, FootAgainstRiserGetsHorizontalNormal) {
   }
 }
 
+// A foot in the corner of a stair, overlapping the tread by 2 mm and the riser by 4 mm: two
+// contacts, the tread's (normal up) and the riser's (normal away from the step), each at its own
+// depth, the deeper (the riser) first.
+TEST_F(FootCollisionTest, FootInStairCornerTouchesTreadAndRiser) {
+  const Heightfield step = BlockyStep();
+  constexpr double kRiserOverlap = 0.004, kTreadOverlap = 0.002;
+  const Vec3 c(kRiserX - r() + kRiserOverlap, 0.95, r() - kTreadOverlap);
+  const ContactSet contacts = CollideOne(step, c);
+  ASSERT_EQ(contacts.count, 2);
+  const Contact& riser = contacts.contacts[0];
+  const Contact& tread = contacts.contacts[1];
+  EXPECT_NEAR((riser.n_W - Vec3(-1.0, 0.0, 0.0)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(riser.depth, kRiserOverlap, 1e-12);
+  EXPECT_NEAR((riser.p_W - (c - r() * riser.n_W)).norm(), 0.0, 1e-12);
+  EXPECT_EQ(tread.n_W, Vec3::UnitZ());
+  EXPECT_NEAR(tread.depth, kTreadOverlap, 1e-12);
+  EXPECT_NEAR((tread.p_W - (c - r() * Vec3::UnitZ())).norm(), 0.0, 1e-12);
+  for (const Contact& k : {riser, tread}) {
+    EXPECT_EQ(k.leg, 0);
+    EXPECT_EQ(k.body, 3);
+  }
+  // Farther from the riser than the detection range: the tread alone.
+  const ContactSet tread_only = CollideOne(step, Vec3(kRiserX - r() - margin() - 1e-6, 0.95, r()));
+  ASSERT_EQ(tread_only.count, 1);
+  EXPECT_EQ(tread_only.contacts[0].n_W, Vec3::UnitZ());
+}
+
+// A foot in a V-shaped valley of smooth cells, z = s |x - 1|, touching both slopes: one contact
+// per slope with that slope's normal and depth.
+TEST_F(FootCollisionTest, FootInValleyTouchesBothSlopes) {
+  constexpr double kS = 0.5, kSink = 0.003;
+  const Heightfield valley = FieldOf(
+      21, 21, 0.1, Eigen::Vector2d::Zero(), [](double x, double) { return kS * std::abs(x - 1.0); },
+      Interpolation::kSmooth);
+  // On the crease's vertical, the centre at distance r - kSink from both planes.
+  const Vec3 c(1.0, 0.93, (r() - kSink) * std::sqrt(1.0 + kS * kS));
+  const ContactSet contacts = CollideOne(valley, c);
+  ASSERT_EQ(contacts.count, 2);
+  for (int k = 0; k < 2; ++k) {
+    const Contact& contact = contacts.contacts[k];
+    const double side = contact.n_W.x() > 0.0 ? -1.0 : 1.0;  // the slope of x > 1 faces -x
+    const Vec3 n = Vec3(-side * kS, 0.0, 1.0).normalized();
+    EXPECT_NEAR((contact.n_W - n).norm(), 0.0, 1e-9);
+    EXPECT_NEAR(contact.depth, kSink, 1e-9);
+  }
+  EXPECT_LT(contacts.contacts[0].n_W.x() * contacts.contacts[1].n_W.x(), 0.0);
+}
+
 TEST_F(FootCollisionTest, FootOverStepEdgeGetsEdgeNormal) {
   const Heightfield step = BlockyStep();
   const Vec3 edge(kRiserX, 0.95, kStepHeight);
@@ -338,6 +386,51 @@ TEST(FootCollisionNearest, GeneratedTerrainsGiveFreeBallAndBoundaryPoint) {
       EXPECT_EQ(wrong_side, 0);
     }
   }
+}
+
+// NearestTerrainFeatures cross-checked with NearestTerrainPoint on generated terrains of every
+// kind: the first feature point is the nearest point, every one is on the surface at its
+// distance, nearest first, and no two have normals within 15 degrees.
+TEST(FootCollisionNearest, FeaturePointsStartWithTheNearestAndLieOnTheSurface) {
+  using terrains::TerrainType;
+  std::mt19937_64 rng(17);
+  int multiple = 0;
+  for (const TerrainType type : {TerrainType::kRough, TerrainType::kHills, TerrainType::kStairsUp,
+                                 TerrainType::kSteppingStones, TerrainType::kObstacles}) {
+    terrains::GeneratorParams params;
+    params.size_x = params.size_y = 4.0;
+    params.difficulty = 1.0;
+    params.seed = 6;
+    const Heightfield terrain = terrains::Generate(type, params);
+    std::uniform_real_distribution<double> uxy(0.2, 3.8), uz(0.0, 0.05);
+    for (int k = 0; k < 300; ++k) {
+      const double x = uxy(rng), y = uxy(rng);
+      const Vec3 c(x, y, terrain.Height(x, y) + uz(rng));
+      constexpr double kRange = 0.05;
+      std::array<TerrainProximity, kMaxFeatureContacts> features;
+      const int n = NearestTerrainFeatures(terrain, c, kRange, &features);
+      const TerrainProximity nearest = NearestTerrainPoint(terrain, c, kRange);
+      SCOPED_TRACE(::testing::Message()
+                   << terrains::TerrainTypeName(type) << " c = " << c.transpose());
+      ASSERT_EQ(n > 0, nearest.distance < kRange);
+      if (n == 0) continue;
+      multiple += n > 1;
+      EXPECT_NEAR(features[0].distance, nearest.distance, 1e-12);
+      EXPECT_NEAR((features[0].p_W - nearest.p_W).norm(), 0.0, 1e-9);
+      for (int m = 0; m < n; ++m) {
+        EXPECT_LT(features[m].distance, kRange);
+        if (m > 0) {
+          EXPECT_GE(features[m].distance, features[m - 1].distance);
+        }
+        EXPECT_NEAR((c - features[m].p_W).norm(), features[m].distance, 1e-12);
+        EXPECT_NEAR((c - features[m].p_W - features[m].distance * features[m].n_W).norm(), 0.0,
+                    1e-9);
+        EXPECT_TRUE(OnBoundary(terrain, features[m].p_W));
+        for (int o = 0; o < m; ++o) EXPECT_LT(features[m].n_W.dot(features[o].n_W), 0.966);
+      }
+    }
+  }
+  EXPECT_GT(multiple, 20);
 }
 
 TEST_F(FootCollisionTest, BeyondTheGridTheBorderContinues) {
