@@ -697,7 +697,9 @@ void CollideBodies(const Model& model, const terrains::Heightfield& terrain, con
     WorldAabb(shape, X_WS, &lo, &hi);
     lo.head<2>().array() -= margin;
     hi.head<2>().array() += margin;
-    // Cull by the exact terrain maximum under the footprint.
+    // Cull by the terrain's highest point (one comparison: most shapes, most steps), then by the
+    // exact terrain maximum under the footprint.
+    if (lo.z() > terrain.max_height() + margin) continue;
     const double z_top = terrain.MaxHeight(lo.x(), lo.y(), hi.x(), hi.y());
     if (lo.z() > z_top + margin) continue;
     if (shape.type == CollisionShape::Type::kCapsule) {
