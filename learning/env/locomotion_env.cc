@@ -305,6 +305,7 @@ void LocomotionEnv::FinishEpisode(int env, bool fell, bool time_out, bool diverg
   for (int j = 0; j < kNumJoints; ++j) {
     slot.ended_metrics[kPeakTorqueJointMetric + j] = s.metrics.peak_torque_joint[j];
   }
+  slot.ended_metrics[kTerrainRowMetric] = s.tile.row;
   if (diverged) {
     ++slot.divergences;
   } else {

@@ -40,7 +40,7 @@
 namespace springbok::env {
 
 /// Per-episode metrics, the order of VecEnvSpec::metric_names.
-inline constexpr std::array<const char*, 21> kMetricNames = {
+inline constexpr std::array<const char*, 22> kMetricNames = {
     "cotr",            ///< sum tau_motor^2 dt / (m g distance)
     "tracking_error",  ///< mean |c_xy - v_xy| (m/s)
     "peak_torque",     ///< max |tau_motor| (N m)
@@ -51,13 +51,18 @@ inline constexpr std::array<const char*, 21> kMetricNames = {
     "length_s",        ///< episode duration (s)
     "return",          ///< undiscounted sum of rewards
     // max |tau_motor_j| per joint (N m), in the engine's joint order (legs LF, RF, LH, RH)
+    // clang-format off
     "peak_torque_LF_HAA", "peak_torque_LF_HFE", "peak_torque_LF_KFE",
     "peak_torque_RF_HAA", "peak_torque_RF_HFE", "peak_torque_RF_KFE",
     "peak_torque_LH_HAA", "peak_torque_LH_HFE", "peak_torque_LH_KFE",
     "peak_torque_RH_HAA", "peak_torque_RH_HFE", "peak_torque_RH_KFE",
+    // clang-format on
+    "terrain_row",  ///< curriculum row (difficulty level) of the episode's tile, 0 = easiest
 };
 /// Index of the first per-joint peak torque in kMetricNames.
 inline constexpr int kPeakTorqueJointMetric = 9;
+/// Index of terrain_row in kMetricNames.
+inline constexpr int kTerrainRowMetric = 21;
 inline constexpr int kNumMetrics = static_cast<int>(kMetricNames.size());
 
 /// History ring length (physics steps): the largest history delay is kMaxHistory - 1 steps.

@@ -301,7 +301,9 @@ TEST(ContactTest, FootContactGroupsSatisfyTheContactConditions) {
                        << ", sweeps " << ws.iterations);
           ASSERT_GE(l_n, -1e-12);
           ASSERT_GE(v_n, target - kTol);
-          if (l_n > 1e-6) ASSERT_NEAR(v_n, target, kTol);
+          if (l_n > 1e-6) {
+            ASSERT_NEAR(v_n, target, kTol);
+          }
           if (blk.primary >= 0) {
             ASSERT_LT(l_t.norm(), 1e-12);  // a secondary has no friction
             if (l_n > 1e-6) ++active_secondaries;

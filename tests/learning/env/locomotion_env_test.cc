@@ -3,10 +3,12 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
 #include <random>
+#include <string_view>
 
 #include "engine/kinematics.h"
 #include "tests/support/alloc_counter.h"
@@ -368,6 +370,33 @@ TEST(LocomotionEnvTest, PushesCommandsAndTiles) {
   const Eigen::Vector3d f_B =
       engine::BaseRotation(env.data(0).q).transpose() * env.data(0).external_force_W;
   EXPECT_NEAR(out.privileged(0, w.offset), w.scale * f_B.x(), 1e-4);
+}
+
+// Each ended episode reports the curriculum row of the tile it was played on.
+TEST(LocomotionEnvTest, EpisodesReportTheirTerrainRow) {
+  static_assert(std::string_view(kMetricNames[kTerrainRowMetric]) == "terrain_row");
+  EnvConfig c = SmallRough(8, 1);
+  c.curriculum.num_rows = 4;
+  c.curriculum.max_init_row = 3;
+  LocomotionEnv env(c);
+  ppo::VecEnvOutput out;
+  env.Reset(5, &out);
+  std::vector<int> rows(c.num_envs);
+  for (int i = 0; i < c.num_envs; ++i) rows[i] = env.state(i).tile.row;
+  std::mt19937_64 gen(3);
+  int ended = 0;
+  std::vector<bool> seen_row(c.curriculum.num_rows, false);
+  for (int t = 0; t < 200 && ended < 12; ++t) {
+    env.Step(RandomActions(c.num_envs, &gen), &out);
+    for (const ppo::EpisodeInfo& e : out.episodes) {
+      EXPECT_EQ(e.metrics[kTerrainRowMetric], rows[e.env]) << "env " << e.env;
+      seen_row[rows[e.env]] = true;
+      ++ended;
+    }
+    for (int i = 0; i < c.num_envs; ++i) rows[i] = env.state(i).tile.row;
+  }
+  EXPECT_GE(ended, 12);
+  EXPECT_GE(std::count(seen_row.begin(), seen_row.end(), true), 2);
 }
 
 // The payload preset adds 20 kg to the base.
