@@ -173,6 +173,7 @@ Vec3 SolveContact(const Mat3& G, const Mat3& G_inv, const Vec3& c0, ConstraintBl
 }
 
 using SecondaryVec = Eigen::Matrix<double, kMaxFootContacts - 1, 1>;
+static_assert(kMaxFootContacts == 3, "SolveFootGroup's active-set algebra is written for 2 x 2");
 
 // Normal velocity of a 1-row block under the current impulses of all blocks.
 double NormalVelocity(const ContactSolverWorkspace& ws, const ConstraintBlock& blk) {
@@ -186,11 +187,11 @@ double NormalVelocity(const ContactSolverWorkspace& ws, const ConstraintBlock& b
 // secondaries (the last sweep's first, then the others in a fixed order) the secondaries in A
 // take what keeps their normal velocity at its target, lambda_A = G_AA^-1 (t_A - c0_A - G_Ap
 // lambda_p); substituted, the primary sees the Schur complement G_pp - G_pA G_AA^-1 G_Ap and
-// solves its cone exactly on it. The first set whose impulses are >= 0 and whose inactive
-// secondaries do not approach faster than allowed, and whose cone solve is not degenerate, is
-// the answer. If none is (it happens, rarely, for a fast-sliding foot: the primary's friction
-// turns with the set),
-// Gauss-Seidel within the group from the current impulses *lambda_p, *lambda_s (in/out).
+// solves its cone exactly on it. The answer is the first set whose impulses are >= 0, whose
+// inactive secondaries do not approach faster than allowed, and whose cone solve is not
+// degenerate. If there is none (rare, for a fast-sliding foot: the primary's friction turns with
+// the set), Gauss-Seidel within the group from the current impulses *lambda_p, *lambda_s
+// (in/out). Checked against J v_next by ContactTest.FootContactGroupsSatisfyTheContactConditions.
 void SolveFootGroup(const ContactSolverWorkspace& ws, const Vec3& c0_p, const SecondaryVec& c0_s,
                     ConstraintBlock* p, Vec3* lambda_p, SecondaryVec* lambda_s) {
   constexpr double kEps = 1e-10;
