@@ -116,10 +116,10 @@ Tile Curriculum::InitialTile(int env) const {
           env % num_cols()};
 }
 
-Tile Curriculum::NextTile(const Tile& current, double distance, double commanded_distance, int env,
+Tile Curriculum::NextTile(const Tile& current, const Travel& travel, int env,
                           std::uint64_t episode) const {
-  const bool move_up = distance > 0.5 * tile_side();
-  const bool move_down = !move_up && distance < 0.5 * commanded_distance;
+  const bool move_up = travel.off_platform > 0.5 * tile_side();
+  const bool move_down = !move_up && travel.path < 0.5 * travel.commanded;
   int row = std::min(current.row, num_rows() - 1) + (move_up ? 1 : 0) - (move_down ? 1 : 0);
   if (row >= num_rows()) {
     // Solved the top row: a random row, so every level keeps being visited (legged_gym).

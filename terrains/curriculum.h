@@ -17,12 +17,16 @@
 // smooth tile's last cells blend continuously into its neighbour. Beyond the margin the edge
 // continues.
 //
-// Promotion rule, applied after each episode of an environment (legged_gym's
-// _update_terrain_curriculum), with `distance` the horizontal distance [m] from the spawn point
-// at the tile centre to where the episode ended, and `commanded_distance` = |v_cmd_xy| T_episode
-// [m], the distance the command asked for:
-//   - up one row     if distance > L / 2 (it walked out of its tile);
-//   - else down one  if distance < commanded_distance / 2;
+// Promotion rule, applied after each episode of an environment. legged_gym's
+// _update_terrain_curriculum measures the straight-line distance from the spawn point, which works
+// for its heading commands (robots walk straight). Our commands include a yaw rate held for seconds,
+// so a robot that walks well walks a circle and ends near where it started; measured on the flat
+// teacher, 77 % of its well-walking episodes ended less than half the commanded distance from the
+// spawn point, so that rule demoted good walkers and the curriculum stayed at row 1. We measure the
+// path instead (Travel below):
+//   - up one row     if the path walked off the spawn platform is longer than L / 2: the robot
+//                    covered half a tile's length on this tile's terrain;
+//   - else down one  if the whole path is shorter than half the commanded distance |v_cmd_xy| T;
 //   - rows clamp at 0; an environment promoted from the top row goes to a uniformly random row in
 //     [0, num_rows), drawn from HashKeys(seed, env, episode, 1) so the result does not depend on
 //     the order or thread in which environments are updated. The column never changes.
@@ -30,6 +34,8 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -50,6 +56,13 @@ struct CurriculumParams {
   int max_init_row = 4;  ///< initial rows are uniform in [min_init_row, max_init_row] (clamped)
   int min_init_row = 0;  ///< (evaluation on one row: min_init_row = max_init_row)
   std::uint64_t seed = 0;      ///< seeds every tile and every random row choice
+};
+
+/// How far one episode went, the input of the promotion rule (all horizontal, metres).
+struct Travel {
+  double off_platform = 0.0;  ///< path length with the base outside the spawn platform square
+  double path = 0.0;          ///< whole path length
+  double commanded = 0.0;     ///< sum of |v_cmd_xy| dt: the path the commands asked for
 };
 
 /// A tile of the grid.
@@ -89,8 +102,13 @@ class Curriculum {
 
   /// The tile for environment `env`'s next episode after one on `current` (rule above).
   /// `episode` is any per-environment episode counter; it only keys the random row.
-  Tile NextTile(const Tile& current, double distance, double commanded_distance, int env,
-                std::uint64_t episode) const;
+  Tile NextTile(const Tile& current, const Travel& travel, int env, std::uint64_t episode) const;
+
+  /// True if world point (x, y) is outside the flat spawn square of side platform_size centred on
+  /// `spawn` (a tile centre); used to accumulate Travel::off_platform.
+  bool OffPlatform(const Eigen::Vector3d& spawn, double x, double y) const {
+    return std::max(std::abs(x - spawn.x()), std::abs(y - spawn.y())) > 0.5 * params_.platform_size;
+  }
 
  private:
   static Heightfield BuildWorld(const CurriculumParams& params, int tile_cells, int border_cells);

@@ -309,9 +309,9 @@ void LocomotionEnv::FinishEpisode(int env, bool fell, bool time_out, bool diverg
   if (diverged) {
     ++slot.divergences;
   } else {
-    const Vec3 p = slot.data.q.head<3>();
-    const double dist = std::hypot(p.x() - s.spawn.x(), p.y() - s.spawn.y());
-    s.tile = curriculum_.NextTile(s.tile, dist, s.commanded_distance, env, s.episode);
+    const terrains::Travel travel{s.off_platform_distance, s.metrics.distance,
+                                  s.commanded_distance};
+    s.tile = curriculum_.NextTile(s.tile, travel, env, s.episode);
   }
   ResetEnvironment(env, s.episode + 1);
 }
@@ -415,7 +415,11 @@ void LocomotionEnv::StepEnv(int env, const float* action, float* obs, float* pri
   const double r = WeightedReward(config_.rewards, terms, dt_policy);
   *reward = static_cast<float>(r);
   const Vec3 p_after = d.q.head<3>();
-  s.metrics.AddPolicyStep((p_after - p_before).head<2>().norm(),
+  const double step_length = (p_after - p_before).head<2>().norm();
+  if (curriculum_.OffPlatform(s.spawn, p_after.x(), p_after.y())) {
+    s.off_platform_distance += step_length;
+  }
+  s.metrics.AddPolicyStep(step_length,
                           (s.command.head<2>() - in.v_B.head<2>()).norm(), r);
   s.commanded_distance += s.command.head<2>().norm() * dt_policy;
 

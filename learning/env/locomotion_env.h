@@ -91,6 +91,7 @@ struct EnvState {
   int ring_head = 0;                                   ///< slot of the newest entry.
   int step = 0;                                        ///< policy steps in this episode.
   double commanded_distance = 0.0;                     ///< sum |c_xy| dt_policy (m).
+  double off_platform_distance = 0.0;  ///< path length outside the spawn platform (m).
   EpisodeAccumulator metrics;
 };
 

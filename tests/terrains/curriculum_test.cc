@@ -60,23 +60,37 @@ TEST(CurriculumTest, WorldHoldsEveryTileAtItsPlace) {
 }
 
 TEST(CurriculumTest, PromotionAndDemotionRule) {
-  const Curriculum cur(SmallParams());  // tile side 4 m: promotion beyond 2 m
+  const Curriculum cur(SmallParams());  // tile side 4 m: promotion beyond 2 m off the platform
   const Tile mid{1, 1};
-  EXPECT_EQ(cur.NextTile(mid, 2.01, 3.0, 0, 0), (Tile{2, 1}));    // walked out of the tile
-  EXPECT_EQ(cur.NextTile(mid, 2.0, 3.0, 0, 0), (Tile{1, 1}));     // exactly half: stays
-  EXPECT_EQ(cur.NextTile(mid, 1.6, 3.0, 0, 0), (Tile{1, 1}));     // >= half the command: stays
-  EXPECT_EQ(cur.NextTile(mid, 1.4, 3.0, 0, 0), (Tile{0, 1}));     // < half the command: down
-  EXPECT_EQ(cur.NextTile(mid, 2.5, 10.0, 0, 0), (Tile{2, 1}));    // up wins over down
-  EXPECT_EQ(cur.NextTile({0, 0}, 0.0, 3.0, 0, 0), (Tile{0, 0}));  // clamped at the bottom
-  EXPECT_EQ(cur.NextTile({0, 0}, 0.0, 0.0, 0, 0), (Tile{0, 0}));  // zero command: no demotion
+  // Travel{off_platform, path, commanded}
+  EXPECT_EQ(cur.NextTile(mid, {2.01, 2.5, 3.0}, 0, 0), (Tile{2, 1}));  // half a tile on terrain
+  EXPECT_EQ(cur.NextTile(mid, {2.0, 2.5, 3.0}, 0, 0), (Tile{1, 1}));   // exactly half: stays
+  EXPECT_EQ(cur.NextTile(mid, {0.0, 1.6, 3.0}, 0, 0), (Tile{1, 1}));   // >= half the command
+  EXPECT_EQ(cur.NextTile(mid, {0.0, 1.4, 3.0}, 0, 0), (Tile{0, 1}));   // < half the command: down
+  EXPECT_EQ(cur.NextTile(mid, {2.5, 2.5, 10.0}, 0, 0), (Tile{2, 1}));  // up wins over down
+  // A long path on the platform alone (walking small circles) is no promotion.
+  EXPECT_EQ(cur.NextTile(mid, {1.9, 12.0, 12.0}, 0, 0), (Tile{1, 1}));
+  EXPECT_EQ(cur.NextTile({0, 0}, {0.0, 0.0, 3.0}, 0, 0), (Tile{0, 0}));  // clamped at the bottom
+  EXPECT_EQ(cur.NextTile({0, 0}, {0.0, 0.0, 0.0}, 0, 0), (Tile{0, 0}));  // zero command: stays
+}
+
+TEST(CurriculumTest, OffPlatformIsOutsideTheSpawnSquare) {
+  const Curriculum cur(SmallParams());
+  const double half = 0.5 * cur.params().platform_size;
+  const Eigen::Vector3d spawn = cur.TileCentre({1, 1});
+  EXPECT_FALSE(cur.OffPlatform(spawn, spawn.x(), spawn.y()));
+  EXPECT_FALSE(cur.OffPlatform(spawn, spawn.x() + half, spawn.y() - half));  // on the corner
+  EXPECT_TRUE(cur.OffPlatform(spawn, spawn.x() + half + 1e-9, spawn.y()));
+  EXPECT_TRUE(cur.OffPlatform(spawn, spawn.x(), spawn.y() - half - 1e-9));
 }
 
 TEST(CurriculumTest, BeatingTheTopRowSendsToASeededRandomRow) {
   const Curriculum cur(SmallParams());
+  const Travel solved{3.0, 3.0, 1.0};
   std::set<int> rows;
   for (std::uint64_t episode = 0; episode < 60; ++episode) {
-    const Tile next = cur.NextTile({2, 0}, 3.0, 1.0, 5, episode);
-    EXPECT_EQ(next, cur.NextTile({2, 0}, 3.0, 1.0, 5, episode));  // deterministic
+    const Tile next = cur.NextTile({2, 0}, solved, 5, episode);
+    EXPECT_EQ(next, cur.NextTile({2, 0}, solved, 5, episode));  // deterministic
     EXPECT_EQ(next.col, 0);
     ASSERT_GE(next.row, 0);
     ASSERT_LT(next.row, 3);
@@ -84,7 +98,7 @@ TEST(CurriculumTest, BeatingTheTopRowSendsToASeededRandomRow) {
   }
   EXPECT_EQ(rows.size(), 3u);  // all rows are reachable
   // Without solving the top row it stays there.
-  EXPECT_EQ(cur.NextTile({2, 0}, 1.9, 1.0, 5, 0), (Tile{2, 0}));
+  EXPECT_EQ(cur.NextTile({2, 0}, {1.9, 1.9, 1.0}, 5, 0), (Tile{2, 0}));
 }
 
 TEST(CurriculumTest, InitialTilesCycleColumnsAndStayLow) {

@@ -399,6 +399,46 @@ TEST(LocomotionEnvTest, EpisodesReportTheirTerrainRow) {
   EXPECT_GE(std::count(seen_row.begin(), seen_row.end(), true), 2);
 }
 
+// The curriculum's inputs: the path walked off the spawn platform grows by exactly the step's
+// horizontal displacement when the base ends the step outside the platform square and stays put
+// on it; the whole path and the commanded path grow every step.
+TEST(LocomotionEnvTest, TravelOffThePlatformIsAccumulated) {
+  EnvConfig c = SmallRough(6, 1);
+  c.curriculum.platform_size = 0.1;  // the base leaves it within a few random steps
+  c.termination.episode_length_s = 5.0;
+  LocomotionEnv env(c);
+  ppo::VecEnvOutput out;
+  env.Reset(9, &out);
+  std::mt19937_64 gen(4);
+  int off_steps = 0, on_steps = 0;
+  for (int t = 0; t < 60; ++t) {
+    std::vector<EnvState> before;
+    std::vector<Eigen::Vector3d> p_before;
+    for (int i = 0; i < c.num_envs; ++i) {
+      before.push_back(env.state(i));
+      p_before.push_back(env.data(i).q.head<3>());
+    }
+    env.Step(RandomActions(c.num_envs, &gen, 0.5), &out);
+    for (int i = 0; i < c.num_envs; ++i) {
+      if (out.dones[i]) continue;  // the state was reset
+      const EnvState& s = env.state(i);
+      const Eigen::Vector3d p = env.data(i).q.head<3>();
+      const double step = (p - p_before[i]).head<2>().norm();
+      const double half = 0.5 * c.curriculum.platform_size;
+      const bool off = std::max(std::abs(p.x() - s.spawn.x()), std::abs(p.y() - s.spawn.y())) > half;
+      EXPECT_NEAR(s.off_platform_distance - before[i].off_platform_distance, off ? step : 0.0,
+                  1e-12);
+      EXPECT_NEAR(s.metrics.distance - before[i].metrics.distance, step, 1e-12);
+      EXPECT_NEAR(s.commanded_distance - before[i].commanded_distance,
+                  before[i].command.head<2>().norm() * c.policy_dt(), 1e-12);
+      EXPECT_LE(s.off_platform_distance, s.metrics.distance + 1e-12);
+      (off ? off_steps : on_steps) += 1;
+    }
+  }
+  EXPECT_GT(off_steps, 0);
+  EXPECT_GT(on_steps, 0);
+}
+
 // The payload preset adds 20 kg to the base.
 TEST(LocomotionEnvTest, PayloadPresetAddsMass) {
   EnvConfig c = TaskConfig("payload");
