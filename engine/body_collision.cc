@@ -20,11 +20,20 @@ constexpr double kMergeNormalCos = 0.9;
 // and the terrain's creases and edges in between are the terrain features of step 2.
 constexpr double kBoxSampleCells = 0.5;
 constexpr double kMaxBoxSampleSpacing = 0.05;
-// A box face is a contact face for a terrain feature when its inward normal points up (no
-// overhangs: the terrain cannot pull the robot down) and lies within kConeSlackAngle of the
-// feature's normal cone (a column's top edge: between up and its wall's outward normal, so both
-// the face lying on it and the face pushed against it qualify, not faces behind it).
-constexpr double kConeSlackAngle = 0.5235987755982988;  // 30 deg
+// A box face is a contact face for a terrain feature when its inward normal n (the direction it
+// pushes the box) points up (no overhangs: the terrain cannot pull the robot down) and
+//   - for a ridge between smooth cells: lies within kConeSlackAngle of the ridge's normal cone;
+//   - for a blocky column's top or vertical corner edge: does not point into the column, i.e. is
+//     more than 45 degrees + kColumnSlackAngle away from the inward bisector of the edge's solid
+//     quarter (at most 120 degrees from the outward bisector). A face lying on the edge, one
+//     pushed against it from the side and one the edge pokes into from behind all qualify; a face
+//     that would push the box through the column does not. (A 75-degree cone around the outward
+//     bisector, as for ridges, left a base box pitched 50 degrees on a tread edge with no contact:
+//     its corners inside the tread have their way out sideways, away from the box, so step 1 drops
+//     them; the edge's least overlap was the box's back face, outside that cone; the box sank
+//     6 cm. BodyCollisionTest.BoxPitchedOnATreadEdgeIsPushedOutThroughItsBackFace.)
+constexpr double kConeSlackAngle = 0.5235987755982988;    // 30 deg
+constexpr double kColumnSlackAngle = 0.2617993877991494;  // 15 deg
 // A smooth cell edge is a ridge (a feature) where the slope across it drops by more than this.
 constexpr double kRidgeSlope = 1e-3;
 // A box point's contact normal n must have -n in the box's normal cone at the point (the point is
@@ -116,9 +125,10 @@ bool ClipSlab(const Vec3& a, const Vec3& d, int k, double lo, double hi, double*
 }
 
 // Step 2 of the file comment for one terrain feature segment a_S-b_S (in the box frame S, m),
-// whose normal cone has the unit axis axis_S and admits normals n with n . axis_S >= cos_admit
-// (its half-opening plus kConeSlackAngle): the contact face of least overlap among the
-// admissible ones, then the segment's extreme points on it within the face and the margin.
+// admits contact normals n with n . axis_S >= cos_admit (a ridge's cone plus kConeSlackAngle, a
+// column edge's not-into-the-column range; see kColumnSlackAngle): the contact face of least
+// overlap among the admissible ones, then the segment's extreme points on it within the face and
+// the margin.
 void SegmentAgainstBox(const Vec3& a_S, const Vec3& b_S, const Vec3& axis_S, double cos_admit,
                        const Vec3& half, double margin, const Transform& X_WS,
                        BoxCandidates* cands) {
@@ -131,8 +141,8 @@ void SegmentAgainstBox(const Vec3& a_S, const Vec3& b_S, const Vec3& axis_S, dou
   // Face (k, s): the box face x_k = s half_k, inward normal -s e_k (the contact normal, from the
   // terrain into the box); overlap = the segment's deepest point past it, max(half_k - s x_k).
   // The least overlap over all faces is the separating face (SAT on the box's axes); when it is
-  // not admissible (a column's vertical corner edge under the bottom face: its top end is the
-  // top edges' contact), the segment has no contact of its own, unless an admissible face ties.
+  // not admissible (it would push the box down, or into the column), the segment has no contact
+  // of its own, unless an admissible face ties.
   int face_k = -1;
   double face_s = 0.0, least = std::numeric_limits<double>::infinity();
   double least_any = std::numeric_limits<double>::infinity();
@@ -315,7 +325,7 @@ void CollideBox(const CollisionShape& box, int shape_index, const Transform& X_W
   // cells (straight segments between vertices where the slope across drops). Cells under the
   // footprint, inside the grid (beyond it the border continues the edge cells: no new features).
   const double z_reach = lo.z() - margin;
-  const double cos_edge = std::cos(0.25 * std::numbers::pi + kConeSlackAngle);
+  const double cos_edge = std::cos(0.75 * std::numbers::pi - kColumnSlackAngle);
   const auto feature = [&](const Vec3& a_W, const Vec3& b_W, const Vec3& axis_W, double cos_admit) {
     if (std::max(a_W.z(), b_W.z()) < z_reach) return;
     SegmentAgainstBox(to_S(a_W), to_S(b_W), R_SW * axis_W, cos_admit, half, margin, X_WS, &cands);

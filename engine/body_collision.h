@@ -47,10 +47,11 @@
 //      every edge of a smooth cell, the top edges of a blocky column above its neighbour, and its
 //      vertical corner edges where two such top edges meet. Each segment, clipped to the box
 //      grown by the margin, picks its contact face by least overlap (how far the segment reaches
-//      past the face plane) among the faces whose inward normal is within 75 degrees of the axis
-//      of the feature's normal cone (up for smooth edges; between up and the wall's outward
-//      normal for a column's top edge, so a stone edge under the box's bottom face pushes the box
-//      up and one against its side pushes it sideways, never through the stone); its two
+//      past the face plane) among the admissible faces: inward normal up, and within 30 degrees
+//      of a smooth ridge's normal cone, or for a column's edge not pointing into the column
+//      (within 120 degrees of its outward bisector), so a stone edge under the box's bottom face
+//      pushes the box up and one against its side pushes it sideways, never through the stone
+//      (the least overlap over all faces must be admissible, else no contact); its two
 //      endpoints over that face are candidates, depth = their distance past the face plane,
 //      p_W = their projection onto the face (the robot's point), n_W = the face's inward normal.
 //   3. Reduction: candidates closer than 1 mm with similar normals merge (deepest kept); then at

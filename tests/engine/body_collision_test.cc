@@ -241,6 +241,49 @@ TEST(BodyCollisionTest, BoxPushedIntoBlockyRiserGetsHorizontalNormal) {
       Collide(model, Step(), Pose(Mat3::Identity(), Vec3(push - half.x(), 0.033, 0.1))), push, 3);
 }
 
+// A box pitched 50 degrees nose-up (a base climbing stairs) with its back-bottom edge over the
+// step's edge (x = 0, z = 0.2, the higher tread at x > 0): the edge is 5 mm past the back face
+// and 15 mm past the bottom face, and the corner line below it is inside the tread with its
+// nearest way out sideways through the riser. The least overlap on the box's axes, the box's
+// back face, separates the box from the tread: contacts on the edge, normal the back face's
+// inward normal (up and forward), depth 5 mm. (With a 75-degree cone around the edge's outward
+// bisector the box got no contact at all here and sank.)
+TEST(BodyCollisionTest, BoxPitchedOnATreadEdgeIsPushedOutThroughItsBackFace) {
+  const Vec3 half(0.3, 0.13, 0.1);
+  const double d_back = 0.005, d_bottom = 0.015, cy = 0.017;
+  const Mat3 R = RotY(-50.0 * M_PI / 180.0);
+  const Vec3 edge_S(-half.x() + d_back, 0.0, -half.z() + d_bottom);  // the edge's point, box frame
+  const Vec3 centre = Vec3(0.0, cy, 0.2) - R * edge_S;
+  const Model model = ModelWith({Box(half, Transform::Identity())});
+  const ContactSet cs = Collide(model, Step(), Pose(R, centre));
+  // The corner line is inside the tread, nearer the riser than the top.
+  const Vec3 corner = centre + R * Vec3(-half.x(), 0.0, -half.z());
+  ASSERT_GT(corner.x(), 0.0);
+  ASSERT_LT(corner.x(), 0.2 - corner.z());
+  const Vec3 n_back = R.col(0);  // the back face's inward normal
+  ASSERT_GE(cs.count, 2);
+  int on_edge = 0;
+  double y_lo = 1e30, y_hi = -1e30;
+  for (int k = 0; k < cs.count; ++k) {
+    const Contact& c = cs.contacts[k];
+    EXPECT_GE(c.n_W.z(), 0.0);
+    if ((c.n_W - n_back).norm() < kTol && std::abs(c.depth - d_back) < kTol) {
+      // The robot's point, on the back face, over the edge.
+      EXPECT_NEAR(c.p_W.x() + d_back * n_back.x(), 0.0, kTol);
+      EXPECT_NEAR(c.p_W.z() + d_back * n_back.z(), 0.2, kTol);
+      EXPECT_LE(std::abs(c.p_W.y() - cy), half.y() + kTol);
+      y_lo = std::min(y_lo, c.p_W.y());
+      y_hi = std::max(y_hi, c.p_W.y());
+      ++on_edge;
+    }
+    EXPECT_LE(c.depth, d_bottom + kTol);
+  }
+  ASSERT_GE(on_edge, 2);
+  // They span the box's width (where the edge leaves the back face).
+  EXPECT_NEAR(y_lo, cy - half.y(), kTol);
+  EXPECT_NEAR(y_hi, cy + half.y(), kTol);
+}
+
 TEST(BodyCollisionTest, ShapesHighAboveTheTerrainAreCulledWithoutAllocating) {
   // A 0.5 m pillar beside the shapes must not count: the cull looks under the footprint only.
   const Heightfield terrain = Grid(
