@@ -244,6 +244,35 @@ BENCHMARK_F(StandingFixture, BM_CollideFeetFlat)(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 
+// One signed-distance query (NearestTerrainPoint) on the rough terrain of the throughput
+// benchmark (difficulty 1: +-5 cm per 10 cm vertex), at 256 random points 0-6 cm above the
+// surface with a 5 cm search radius: what a capsule's sample or a box point costs (the capsules
+// of the rough throughput benchmark make about 11 such queries per step).
+void BM_NearestTerrainPointRough(benchmark::State& state) {
+  terrains::GeneratorParams params;
+  params.difficulty = 1.0;
+  params.seed = 1;
+  const terrains::Heightfield terrain = terrains::Generate(terrains::TerrainType::kRough, params);
+  std::mt19937_64 rng(7);
+  const Eigen::Vector2d lo = terrain.origin().array() + 1.0;
+  const Eigen::Vector2d hi = terrain.far_corner().array() - 1.0;
+  std::uniform_real_distribution<double> ux(lo.x(), hi.x()), uy(lo.y(), hi.y()), uz(0.0, 0.06);
+  std::vector<engine::Vec3> points(256);
+  for (engine::Vec3& p : points) {
+    p.x() = ux(rng);
+    p.y() = uy(rng);
+    p.z() = terrain.Height(p.x(), p.y()) + uz(rng);
+  }
+  std::size_t k = 0;
+  for (auto _ : state) {
+    const engine::TerrainProximity prox = engine::NearestTerrainPoint(terrain, points[k], 0.05);
+    benchmark::DoNotOptimize(prox.distance);
+    k = (k + 1) % points.size();
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_NearestTerrainPointRough);
+
 }  // namespace
 }  // namespace springbok
 
