@@ -1,5 +1,6 @@
 #include "tools/eval_command.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -12,6 +13,7 @@
 #include "robots/anymal_c.h"
 #include "robots/cam_knee.h"
 #include "terrains/atomic_file.h"
+#include "terrains/generators.h"
 #include "terrains/random.h"
 #include "tools/train_command.h"
 
@@ -85,6 +87,22 @@ env::EnvConfig EvaluationTask(const ppo::LoadedPolicy& loaded, const EvalOptions
   }
   if (!o.config_file.empty()) c = env::LoadEnvConfig(o.config_file, c);
   if (o.episode_length > 0.0) c.termination.episode_length_s = o.episode_length;
+  if (!o.terrain.empty()) {
+    try {
+      c.curriculum.columns = {terrains::ParseTerrainType(o.terrain)};
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(std::string("--terrain: ") + e.what());
+    }
+  }
+  if (o.terrain_row >= 0) {
+    if (o.terrain_row >= c.curriculum.num_rows) {
+      throw std::invalid_argument("--terrain-row: " + std::to_string(o.terrain_row) +
+                                  " is not a row of task " + c.task + "'s curriculum (rows 0 to " +
+                                  std::to_string(c.curriculum.num_rows - 1) + ")");
+    }
+    c.curriculum.min_init_row = o.terrain_row;
+    c.curriculum.max_init_row = o.terrain_row;
+  }
   env::ValidateEnvConfig(c, "command line");
   return c;
 }
@@ -222,6 +240,13 @@ CLI::App* AddEvalCommand(CLI::App& app, EvalOptions* o) {
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--episode-length", o->episode_length, "episode length (s); 0 keeps the task's")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--terrain-row", o->terrain_row,
+                  "every episode on this curriculum row (0 = easiest; default: the task's "
+                  "initial rows)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--terrain", o->terrain,
+                  "only this terrain type's column (flat, rough, hills, slope_up, slope_down, "
+                  "stairs_up, stairs_down, stepping_stones, obstacles)");
   cmd->add_option("--seed", o->seed, "environment seed")->capture_default_str();
   cmd->add_option("--threads", o->threads, "threads (0: all)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--out", o->out, "output prefix")->capture_default_str();
@@ -265,6 +290,13 @@ int RunEval(const EvalOptions& o) {
   std::printf("springbok eval: %s on task %s, %zu designs x %d episodes of %.3g s, command %s\n",
               o.policy.c_str(), task.task.c_str(), designs.size(), o.episodes,
               task.termination.episode_length_s, o.command.c_str());
+  std::string columns;
+  for (const terrains::TerrainType t : task.curriculum.columns) {
+    columns += (columns.empty() ? "" : ", ") + std::string(terrains::TerrainTypeName(t));
+  }
+  std::printf("terrain: rows %d to %d of %d, columns %s\n", task.curriculum.min_init_row,
+              std::min(task.curriculum.max_init_row, task.curriculum.num_rows - 1),
+              task.curriculum.num_rows, columns.c_str());
   std::printf("%4s %8s %8s %8s %8s | %9s %9s %8s %9s %8s %8s %8s %9s\n", "#", "qbar", "a", "b",
               "phi0", "reward", "cotr", "track", "fwd_err", "v_x", "falls", "reached", "peak_tau");
   const auto start = std::chrono::steady_clock::now();

@@ -3,6 +3,7 @@
 // evaluation of the shipped flat teacher as a regression guard on the learning stack.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -176,6 +177,63 @@ TEST(EvalCommandTest, RejectsBadDesignsPoliciesAndCommands) {
   EXPECT_TRUE(fs::exists(dir + "/eval_episodes.csv"));
   e.policy = dir + "/eval_summary.csv";  // not a checkpoint
   EXPECT_THROW(RunEval(e), std::runtime_error);
+}
+
+// --terrain-row and --terrain put every episode on one curriculum row of one terrain type (the
+// per-episode terrain_row column shows it); a row outside the curriculum or an unknown type is a
+// clear error.
+TEST(EvalCommandTest, TerrainRowAndTypeSelectTheTiles) {
+  EvalOptions e;
+  e.policy = SPRINGBOK_FLAT_TEACHER;
+  e.task = "rough";
+  e.designs = {"baseline"};
+  e.episodes = 4;
+  e.episode_length = 0.1;
+  e.out = TempDir("eval_rows") + "/eval";
+  e.terrain_row = 10;  // rows 0-9
+  try {
+    RunEval(e);
+    ADD_FAILURE() << "no error for row 10";
+  } catch (const std::invalid_argument& err) {
+    EXPECT_NE(std::string(err.what()).find("--terrain-row: 10"), std::string::npos) << err.what();
+  }
+  e.terrain_row = 7;
+  e.terrain = "lava";
+  try {
+    RunEval(e);
+    ADD_FAILURE() << "no error for terrain lava";
+  } catch (const std::invalid_argument& err) {
+    EXPECT_NE(std::string(err.what()).find("--terrain: unknown terrain type 'lava'"),
+              std::string::npos)
+        << err.what();
+  }
+  EXPECT_FALSE(fs::exists(e.out + "_episodes.csv"));
+  e.terrain = "stepping_stones";
+  ::testing::internal::CaptureStdout();
+  ASSERT_EQ(RunEval(e), 0);
+  const std::string printed = ::testing::internal::GetCapturedStdout();
+  EXPECT_NE(printed.find("terrain: rows 7 to 7 of 10, columns stepping_stones"), std::string::npos)
+      << printed;
+  std::istringstream csv(Slurp(e.out + "_episodes.csv"));
+  std::string line;
+  std::getline(csv, line);
+  std::vector<std::string> header;
+  {
+    std::stringstream h(line);
+    std::string cell;
+    while (std::getline(h, cell, ',')) header.push_back(cell);
+  }
+  const auto row_col = std::find(header.begin(), header.end(), "terrain_row") - header.begin();
+  ASSERT_LT(row_col, static_cast<long>(header.size()));
+  int episodes = 0;
+  while (std::getline(csv, line)) {
+    std::stringstream r(line);
+    std::string cell;
+    for (long k = 0; k <= row_col; ++k) std::getline(r, cell, ',');
+    EXPECT_EQ(std::stod(cell), 7.0) << line;
+    ++episodes;
+  }
+  EXPECT_EQ(episodes, 4);
 }
 
 TEST(TrainCommandTest, ShippedEvaluatesTheShippedTeacher) {
