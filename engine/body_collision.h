@@ -59,6 +59,19 @@
 //      triangle, largest quadrilateral), so a resting box gets its corners, plus up to 4 more,
 //      deepest first, whose normals differ from all chosen (a box against a wall and a top).
 // Never allocates.
+//
+// Known hole (boxes against blocky columns). Steps 1 and 2 only test the box's own face axes and
+// the terrain's nearest points; the separating axis of a box edge crossing a column's wall at an
+// angle can be neither. Traced case (obstacles, seed 3, difficulty 1; base at
+// (3.40393, 2.44225, 0.14533), quaternion w,x,y,z (0.88208, -0.41718, 0.20196, -0.08431)): the
+// box, yawed ~19 degrees to the wall y = 2.7 of a block over [3.1, 3.3] x [2.7, 2.9], 0.2368 high,
+// has edge points 0.3-1.4 cm inside it, but their way out (-y) has a component along the edge
+// above kBoxPointSlack (0.33), so step 1 drops them; for the block's vertical corner edge the least
+// overlap is the box's top face (it would push the box down), so step 2 gives no contact either.
+// The box sinks 3.5 cm before a face contact appears. Accepting the least admissible face instead
+// makes wrong contacts (22 cm between stepping stones). The principled fix is an exact box against
+// column test (separating axes including the column's faces and the edge-edge crosses, faces
+// toward neighbours at least as high excluded) with a clipped contact manifold.
 #pragma once
 
 #include "engine/contact.h"

@@ -193,11 +193,16 @@ TEST(ContactTest, ShankStopsAtStepWall) {
 
 // Check 5: 100k steps on each terrain type at difficulty 1 with random PD targets within the
 // joint limits, resampled every 20 ms: no NaN or Inf, penetration below 2 cm, kinetic energy
-// bounded. A robot that falls over is put back standing, so every terrain keeps being walked on.
-// Last measured (Release): deepest penetration 1.41-1.86 cm (the deepest a foot on stairs_down;
-// 1.72 cm on the flat spawn platform of most tiles), kinetic energy at most 156 J. With one
-// contact per foot and FCL for the base box it failed: 2.2-4.4 cm for feet on rough, stairs and
-// obstacles, 7 cm for the base box between stepping stones.
+// bounded. A robot that falls over (or wanders 3 m away) is put back standing at the centre.
+// Last measured (Release): deepest penetration 1.41-1.93 cm, kinetic energy at most 156 J. On five
+// of the nine terrains the deepest is the same event, a foot at step 28229 on the flat spawn
+// platform before the trajectories part: the robot spends most of its time near the centre, so
+// this check exercises the terrain's features less than its name says. Spawned instead at random
+// clear spots over the tile (+-2.5 m), the same workload reaches 2.2 cm (a foot, stairs_down),
+// 2.4 cm (the base box, stepping_stones) and 3.5 cm (the base box yawed against an obstacle's
+// wall, which gets no contact for 8 steps; see engine/body_collision.h): that stronger check is
+// not on yet. With one contact per foot and FCL for the base box this check failed: 2.2-4.4 cm
+// for feet on rough, stairs and obstacles, 7 cm for the base box between stepping stones.
 TEST(ContactTest, StressOnEveryTerrain) {
   const Model model = robots::AnymalC();
   for (terrains::TerrainType type : terrains::kAllTerrainTypes) {
@@ -208,7 +213,7 @@ TEST(ContactTest, StressOnEveryTerrain) {
     std::mt19937_64 rng(7);
     Data d = StandingRobot(model, terrain);
     double worst_depth = 0.0, worst_energy = 0.0;
-    int resets = 0;
+    int resets = 0, worst_step = -1, worst_body = -1, worst_leg = -1;
     for (int i = 0; i < 100000; ++i) {
       if (i % 4 == 0) {
         for (int j = 0; j < kNumJoints; ++j) {
@@ -220,7 +225,14 @@ TEST(ContactTest, StressOnEveryTerrain) {
       Step(model, terrain, &d);
       ASSERT_TRUE(d.q.allFinite() && d.v.allFinite())
           << terrains::TerrainTypeName(type) << " step " << i;
-      worst_depth = std::max(worst_depth, MaxPenetration(d));
+      for (int k = 0; k < d.contacts.count; ++k) {
+        const Contact& c = d.contacts.contacts[k];
+        if (c.depth <= worst_depth) continue;
+        worst_depth = c.depth;
+        worst_step = i;
+        worst_body = c.body;
+        worst_leg = c.leg;
+      }
       worst_energy = std::max(worst_energy, testing::KineticEnergy(model, &d));
       const bool fallen = d.q[2] - terrain.Height(d.q[0], d.q[1]) < 0.15 ||
                           BaseRotation(d.q)(2, 2) < 0.0 ||
@@ -232,10 +244,12 @@ TEST(ContactTest, StressOnEveryTerrain) {
         ++resets;
       }
     }
+    // Where the deepest one was: a foot (leg >= 0) or a body shape (leg -1) of body `body`.
     std::printf(
-        "stress %-16s: deepest penetration %.4f m, largest kinetic energy %.1f J, %d "
-        "resets\n",
-        std::string(terrains::TerrainTypeName(type)).c_str(), worst_depth, worst_energy, resets);
+        "stress %-16s: deepest penetration %.4f m (step %d, body %d, leg %d), largest kinetic "
+        "energy %.1f J, %d resets\n",
+        std::string(terrains::TerrainTypeName(type)).c_str(), worst_depth, worst_step, worst_body,
+        worst_leg, worst_energy, resets);
     EXPECT_LT(worst_depth, 0.02) << terrains::TerrainTypeName(type);
     EXPECT_LT(worst_energy, 2000.0) << terrains::TerrainTypeName(type);
   }
