@@ -158,7 +158,56 @@ void SegmentAgainstBox(const Vec3& a_S, const Vec3& b_S, const Vec3& axis_S, dou
       }
     }
   }
-  if (face_k < 0 || least > least_any + kOverlapTie || !(least > -margin)) return;
+  // The edge-edge axes L = dir x e_k, both signs: the segment against the box's edges along axis
+  // k. Without them a box edge crossing a column's wall at an angle had no separating axis among
+  // the candidates that was admissible (the least was the box's top face), so no contact: the
+  // base sank 3.5 cm against an obstacle (BodyCollisionTest.BoxEdgeAcrossAColumnWallIsPushedOut).
+  // Such a contact's point is the box edge's closest point to the segment, at depth = overlap.
+  int edge_k = -1;
+  Vec3 edge_n = Vec3::Zero();
+  {
+    const Vec3 dir = d.normalized();
+    for (int k = 0; k < 3; ++k) {
+      Vec3 L = dir.cross(Vec3::Unit(k));
+      const double len = L.norm();
+      if (len < 1e-3) continue;  // parallel to the box's edges: the face axes cover it
+      L /= len;
+      const double r = half.cwiseProduct(L.cwiseAbs()).sum();
+      const double s0 = L.dot(e0), s1 = L.dot(e1);
+      for (const double sg : {-1.0, 1.0}) {
+        // Pushing the box along n = sg L separates it from the segment after this shift.
+        const double overlap = sg > 0 ? std::max(s0, s1) + r : r - std::min(s0, s1);
+        least_any = std::min(least_any, overlap);
+        const Vec3 n = sg * L;
+        if (n.dot(axis_S) < cos_admit || (X_WS.R * n).z() < -kFaceTolerance) continue;
+        if (overlap < least) {
+          least = overlap;
+          face_k = -1;
+          edge_k = k;
+          edge_n = n;
+        }
+      }
+    }
+  }
+  if ((face_k < 0 && edge_k < 0) || least > least_any + kOverlapTie || !(least > -margin)) return;
+  if (edge_k >= 0) {
+    // The box edge along axis edge_k extreme along -n, and its closest point to the segment.
+    Vec3 c = Vec3::Zero();
+    for (int j = 0; j < 3; ++j) c[j] = j == edge_k ? 0.0 : (edge_n[j] > 0.0 ? -half[j] : half[j]);
+    const Vec3 u = Vec3::Unit(edge_k);
+    const Vec3 seg = e1 - e0;
+    // Closest points of c + s u (|s| <= half_k) and e0 + t seg (t in [0, 1]); not parallel.
+    const double b = u.dot(seg), cc = seg.dot(seg);
+    const Vec3 w = c - e0;
+    const double dd = u.dot(w), e = seg.dot(w);
+    const double den = cc - b * b;
+    const double t = den > 1e-12 ? std::clamp((e - b * dd) / den, 0.0, 1.0) : 0.0;
+    const double sp = std::clamp(b * t - dd, -half[edge_k], half[edge_k]);
+    const Vec3 p_box = c + sp * u;
+    const Vec3 n_W = X_WS.R * edge_n;
+    AddCandidate({X_WS.ActPoint(p_box), n_W, least, false}, cands);
+    return;
+  }
   // The part of the segment over the face itself (its other coordinates within the box).
   for (int k = 0; k < 3; ++k) {
     if (k != face_k && !ClipSlab(a_S, d, k, -half[k], half[k], &t0, &t1)) return;

@@ -46,32 +46,30 @@
 //      largest at a terrain vertex, on a terrain edge, or on the face's boundary, which 1 covers):
 //      every edge of a smooth cell, the top edges of a blocky column above its neighbour, and its
 //      vertical corner edges where two such top edges meet. Each segment, clipped to the box
-//      grown by the margin, picks its contact face by least overlap (how far the segment reaches
-//      past the face plane) among the admissible faces: inward normal up, and within 30 degrees
-//      of a smooth ridge's normal cone, or for a column's edge not pointing into the column
-//      (within 120 degrees of its outward bisector), so a stone edge under the box's bottom face
-//      pushes the box up and one against its side pushes it sideways, never through the stone
-//      (the least overlap over all faces must be admissible, else no contact); its two
-//      endpoints over that face are candidates, depth = their distance past the face plane,
-//      p_W = their projection onto the face (the robot's point), n_W = the face's inward normal.
+//      grown by the margin, picks its contact direction by least overlap (SAT: how far the box
+//      must move along it to clear the segment) over the box's six face normals and the six
+//      edge-edge directions (segment x box edge axis, both signs), among the admissible ones:
+//      upward, within 30 degrees of a smooth ridge's normal cone, or for a column's edge not
+//      pointing into the column (within 120 degrees of its outward bisector), so a stone edge
+//      under the box's bottom face pushes the box up and one against its side pushes it
+//      sideways, never through the stone (the least overlap over all directions must be
+//      admissible, else no contact). For a face: the segment's two endpoints over it are
+//      candidates, depth = their distance past the face plane, p_W = their projection onto the
+//      face (the robot's point), n_W = the face's inward normal. For an edge-edge direction: one
+//      candidate, the box edge's closest point to the segment, depth = the overlap.
 //   3. Reduction: candidates closer than 1 mm with similar normals merge (deepest kept); then at
 //      most kMaxContactsPerShape chosen for a large support polygon (deepest, farthest, largest
 //      triangle, largest quadrilateral), so a resting box gets its corners, plus up to 4 more,
 //      deepest first, whose normals differ from all chosen (a box against a wall and a top).
 // Never allocates.
 //
-// Known hole (boxes against blocky columns). Steps 1 and 2 only test the box's own face axes and
-// the terrain's nearest points; the separating axis of a box edge crossing a column's wall at an
-// angle can be neither. Traced case (obstacles, seed 3, difficulty 1; base at
-// (3.40393, 2.44225, 0.14533), quaternion w,x,y,z (0.88208, -0.41718, 0.20196, -0.08431)): the
-// box, yawed ~19 degrees to the wall y = 2.7 of a block over [3.1, 3.3] x [2.7, 2.9], 0.2368 high,
-// has edge points 0.3-1.4 cm inside it, but their way out (-y) has a component along the edge
-// above kBoxPointSlack (0.33), so step 1 drops them; for the block's vertical corner edge the least
-// overlap is the box's top face (it would push the box down), so step 2 gives no contact either.
-// The box sinks 3.5 cm before a face contact appears. Accepting the least admissible face instead
-// makes wrong contacts (22 cm between stepping stones). The principled fix is an exact box against
-// column test (separating axes including the column's faces and the edge-edge crosses, faces
-// toward neighbours at least as high excluded) with a clipped contact manifold.
+// Box edges against column walls. A box edge crossing a column's wall at an angle needs the
+// edge-edge axes of step 2: traced case (obstacles, seed 3, difficulty 1; base at (3.40393,
+// 2.44225, 0.14533), quaternion w,x,y,z (0.88208, -0.41718, 0.20196, -0.08431)), the box yawed
+// ~19 degrees to the wall y = 2.7 of a block over [3.1, 3.3] x [2.7, 2.9], 0.2368 high: its edge
+// points inside the block have their way out (-y) too far along the edge for step 1
+// (kBoxPointSlack), and on the box's face axes alone the block's vertical corner edge's least
+// overlap is the box's top face (it would push the box down): no contact, and the box sank 3.5 cm.
 #pragma once
 
 #include "engine/contact.h"

@@ -284,6 +284,61 @@ TEST(BodyCollisionTest, BoxPitchedOnATreadEdgeIsPushedOutThroughItsBackFace) {
   EXPECT_NEAR(y_hi, cy + half.y(), kTol);
 }
 
+// The base box (ANYmal C's) rolled ~48 degrees and yawed ~19 degrees against a 0.2368 m block
+// over [0, 0.2] x [0, 0.2] (blocky, the ground 0.3 m lower, out of reach): its upper edge crosses
+// the block's wall y = 0 at an angle, 0.3-1.4 cm inside (the pose traced in the stress test on
+// obstacles, engine/body_collision.h). The box gets a contact with the block, and moving the box
+// by that contact's depth along its normal clears the block: no sampled point of the box is then
+// inside it (beyond 0.1 mm). Before the edge-edge axes it got no contact at all.
+TEST(BodyCollisionTest, BoxEdgeAcrossAColumnWallIsPushedOut) {
+  const Vec3 half(0.5245, 0.1425, 0.09);
+  const Model model = ModelWith({Box(half, Transform::Identity())});
+  const Heightfield block = Grid(
+      41, 0.1,
+      [](double x, double y) {
+        const double e = 1e-9;
+        return x >= -e && x < 0.2 - e && y >= -e && y < 0.2 - e ? 0.2368 : -0.3;
+      },
+      Interpolation::kBlocky);
+  const Mat3 R =
+      Eigen::Quaterniond(0.88207697576374722, -0.41718470366327198, 0.20196311827262556,
+                         -0.084309137787473787)
+          .normalized()
+          .toRotationMatrix();
+  const Vec3 centre(3.4039295420183513 - 3.1, 2.4422489188916585 - 2.7, 0.14533323359096981);
+  const auto inside_block = [](const Vec3& p) {
+    return p.x() > 1e-4 && p.x() < 0.2 - 1e-4 && p.y() > 1e-4 && p.y() < 0.2 - 1e-4 &&
+           p.z() < 0.2368 - 1e-4;
+  };
+  const auto box_points_inside = [&](const Vec3& c) {
+    int n = 0;
+    for (int a = 0; a <= 120; ++a) {
+      for (int b = 0; b <= 40; ++b) {
+        for (int k = 0; k <= 20; ++k) {
+          const Vec3 s(half.x() * (a / 60.0 - 1.0), half.y() * (b / 20.0 - 1.0),
+                       half.z() * (k / 10.0 - 1.0));
+          n += inside_block(c + R * s) ? 1 : 0;
+        }
+      }
+    }
+    return n;
+  };
+  ASSERT_GT(box_points_inside(centre), 0);  // the box does overlap the block
+  const ContactSet cs = Collide(model, block, Pose(R, centre));
+  int deepest = -1;
+  for (int k = 0; k < cs.count; ++k) {
+    const Contact& c = cs.contacts[k];
+    EXPECT_GE(c.n_W.z(), -1e-9);
+    if (deepest < 0 || c.depth > cs.contacts[deepest].depth) deepest = k;
+  }
+  ASSERT_GE(deepest, 0);
+  const Contact& c = cs.contacts[deepest];
+  EXPECT_GT(c.depth, 0.003);
+  EXPECT_LT(c.depth, 0.03);
+  EXPECT_EQ(box_points_inside(centre + c.depth * c.n_W), 0)
+      << "depth " << c.depth << " n " << c.n_W.transpose();
+}
+
 TEST(BodyCollisionTest, ShapesHighAboveTheTerrainAreCulledWithoutAllocating) {
   // A 0.5 m pillar beside the shapes must not count: the cull looks under the footprint only.
   const Heightfield terrain = Grid(
