@@ -5,6 +5,7 @@
 #include <oneapi/tbb/task_arena.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <numbers>
@@ -256,6 +257,59 @@ TEST(ContactTest, StressOnEveryTerrain) {
     EXPECT_LT(worst_depth, 0.02) << terrains::TerrainTypeName(type);
     EXPECT_LT(worst_energy, 2000.0) << terrains::TerrainTypeName(type);
   }
+}
+
+// Known failure, disabled until the solver handles it (see the stress test's comment). A state
+// from the stress test on stairs_up (seed 3, difficulty 1, spawned over the whole tile) where
+// Gauss-Seidel cycles: the front-left shank capsule presses on a stair edge while its foot lands
+// on the tread below; the impulses change by 8-10 N s every sweep, the 500-sweep cap leaves the
+// foot with no impulse and it sinks 2.6 cm in 5 steps. Under-relaxation after 100 sweeps
+// (omega 0.3) kept it within 0.9 mm but slowed converging steps to ~140 sweeps and was not kept;
+// solving the shank's and the foot's contacts as one block is the intended fix.
+TEST(ContactTest, DISABLED_FootUnderACyclingShankContactStaysSupported) {
+  const Model model = robots::AnymalC();
+  terrains::GeneratorParams params;
+  params.difficulty = 1.0;
+  params.seed = 3;
+  const terrains::Heightfield terrain = terrains::Generate(terrains::TerrainType::kStairsUp, params);
+  Data d(model);
+  // clang-format off
+  const std::array<double, 19> q = {
+      4.6669251064220116, 3.6384049265323957, 2.4409339992731605,
+      0.99561821719366639, -0.00098952590451460709, 0.093505140576564796,
+      -0.00041846905084933644, -0.17200310550636311, 0.2699006365297214,
+      -0.83003138988020631, -0.14975550159484266, 0.40269750977886715,
+      -0.91520365877730758, 0.068758769093854075, -0.040920706738531314,
+      0.45775280502371563, -0.20311418389773811, -0.73116050694938062,
+      1.0918670178875527,
+  };
+  const std::array<double, 18> v = {
+      0.55374088481205141, -0.039127556716932799, -1.2173084902198152,
+      -2.0353997372071304, 0.10776106535010019, 0.12623966811707671,
+      4.595769519906689, -0.97571100303475644, 0.9104386591235385,
+      1.0542511976932978, 1.6043176774186438, -2.4750571976707434,
+      3.385272752495851, 2.9357779292195283, -9.7474180126906287,
+      -1.7001613552338699, 5.6604593280429025, 3.3223419552599696,
+  };
+  const std::array<double, 12> targets = {
+      0.28350557498528467, 0.23280185286006416, -0.69008491254854953,
+      -0.016275976553715404, -0.11208605829827412, 0.099759179345477067,
+      0.42853303665910675, -0.4927543146222727, -0.19930669437607867,
+      0.21344174614119504, 0.19475101228084313, 1.4452516214853519,
+  };
+  // clang-format on
+  for (int k = 0; k < 19; ++k) d.q[k] = q[k];
+  for (int k = 0; k < 18; ++k) d.v[k] = v[k];
+  for (int k = 0; k < 12; ++k) d.q_target[k] = targets[k];
+  int converged = 0;
+  for (int step = 0; step < 5; ++step) {
+    Step(model, terrain, &d);
+    std::printf("step %d: %d sweeps, residual %.3g N s, deepest %.4f m\n", step,
+                d.solver.iterations, d.solver.residual, MaxPenetration(d));
+    EXPECT_LT(MaxPenetration(d), 2e-3) << "step " << step;
+    if (d.solver.residual <= model.options.contact_tolerance) ++converged;
+  }
+  EXPECT_GE(converged, 3);
 }
 
 // A foot touching several terrain features (valleys of rough ground, stair corners) is solved as
