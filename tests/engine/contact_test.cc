@@ -195,7 +195,7 @@ TEST(ContactTest, ShankStopsAtStepWall) {
 // Check 5: 100k steps on each terrain type at difficulty 1 with random PD targets within the
 // joint limits, resampled every 20 ms: no NaN or Inf, penetration below 2 cm, kinetic energy
 // bounded. A robot that falls over (or wanders 3 m away) is put back standing at the centre.
-// Last measured (Release): deepest penetration 1.41-1.93 cm, kinetic energy at most 156 J. On five
+// Last measured (Release): deepest penetration 1.41-1.93 cm, kinetic energy at most 156 J. On six
 // of the nine terrains the deepest is the same event, a foot at step 28229 on the flat spawn
 // platform before the trajectories part: the robot spends most of its time near the centre, so
 // this check exercises the terrain's features less than its name says. Spawned instead at random
