@@ -19,11 +19,11 @@
 //
 // Promotion rule, applied after each episode of an environment. legged_gym's
 // _update_terrain_curriculum measures the straight-line distance from the spawn point, which works
-// for its heading commands (robots walk straight). Our commands include a yaw rate held for seconds,
-// so a robot that walks well walks a circle and ends near where it started; measured on the flat
-// teacher, 77 % of its well-walking episodes ended less than half the commanded distance from the
-// spawn point, so that rule demoted good walkers and the curriculum stayed at row 1. We measure the
-// path instead (Travel below):
+// for its heading commands (robots walk straight). Our commands include a yaw rate held for
+// seconds, so a robot that walks well walks a circle and ends near where it started; measured on
+// the flat teacher, 77 % of its well-walking episodes ended less than half the commanded distance
+// from the spawn point, so that rule demoted good walkers and the curriculum stayed at row 1. We
+// measure the path instead (Travel below):
 //   - up one row     if the path walked off the spawn platform is longer than L / 2: the robot
 //                    covered half a tile's length on this tile's terrain;
 //   - else down one  if the whole path is shorter than half the commanded distance |v_cmd_xy| T;
@@ -53,9 +53,9 @@ struct CurriculumParams {
   double cell_size = 0.1;      ///< grid spacing [m]
   double border = 2.0;         ///< flat margin around all tiles [m], >= 0
   double platform_size = 2.0;  ///< flat spawn square at each tile centre [m]
-  int max_init_row = 4;  ///< initial rows are uniform in [min_init_row, max_init_row] (clamped)
-  int min_init_row = 0;  ///< (evaluation on one row: min_init_row = max_init_row)
-  std::uint64_t seed = 0;      ///< seeds every tile and every random row choice
+  int max_init_row = 4;    ///< initial rows are uniform in [min_init_row, max_init_row] (clamped)
+  int min_init_row = 0;    ///< (evaluation on one row: min_init_row = max_init_row)
+  std::uint64_t seed = 0;  ///< seeds every tile and every random row choice
 };
 
 /// How far one episode went, the input of the promotion rule (all horizontal, metres).
@@ -120,4 +120,3 @@ class Curriculum {
 };
 
 }  // namespace springbok::terrains
-

@@ -419,8 +419,7 @@ void LocomotionEnv::StepEnv(int env, const float* action, float* obs, float* pri
   if (curriculum_.OffPlatform(s.spawn, p_after.x(), p_after.y())) {
     s.off_platform_distance += step_length;
   }
-  s.metrics.AddPolicyStep(step_length,
-                          (s.command.head<2>() - in.v_B.head<2>()).norm(), r);
+  s.metrics.AddPolicyStep(step_length, (s.command.head<2>() - in.v_B.head<2>()).norm(), r);
   s.commanded_distance += s.command.head<2>().norm() * dt_policy;
 
   const engine::Mat3 R_WB = engine::BaseRotation(d.q);

@@ -300,11 +300,10 @@ TEST(BodyCollisionTest, BoxEdgeAcrossAColumnWallIsPushedOut) {
         return x >= -e && x < 0.2 - e && y >= -e && y < 0.2 - e ? 0.2368 : -0.3;
       },
       Interpolation::kBlocky);
-  const Mat3 R =
-      Eigen::Quaterniond(0.88207697576374722, -0.41718470366327198, 0.20196311827262556,
-                         -0.084309137787473787)
-          .normalized()
-          .toRotationMatrix();
+  const Mat3 R = Eigen::Quaterniond(0.88207697576374722, -0.41718470366327198, 0.20196311827262556,
+                                    -0.084309137787473787)
+                     .normalized()
+                     .toRotationMatrix();
   const Vec3 centre(3.4039295420183513 - 3.1, 2.4422489188916585 - 2.7, 0.14533323359096981);
   const auto inside_block = [](const Vec3& p) {
     return p.x() > 1e-4 && p.x() < 0.2 - 1e-4 && p.y() > 1e-4 && p.y() < 0.2 - 1e-4 &&

@@ -271,7 +271,8 @@ TEST(ContactTest, DISABLED_FootUnderACyclingShankContactStaysSupported) {
   terrains::GeneratorParams params;
   params.difficulty = 1.0;
   params.seed = 3;
-  const terrains::Heightfield terrain = terrains::Generate(terrains::TerrainType::kStairsUp, params);
+  const terrains::Heightfield terrain =
+      terrains::Generate(terrains::TerrainType::kStairsUp, params);
   Data d(model);
   // clang-format off
   const std::array<double, 19> q = {

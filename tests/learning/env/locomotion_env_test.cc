@@ -425,7 +425,8 @@ TEST(LocomotionEnvTest, TravelOffThePlatformIsAccumulated) {
       const Eigen::Vector3d p = env.data(i).q.head<3>();
       const double step = (p - p_before[i]).head<2>().norm();
       const double half = 0.5 * c.curriculum.platform_size;
-      const bool off = std::max(std::abs(p.x() - s.spawn.x()), std::abs(p.y() - s.spawn.y())) > half;
+      const bool off =
+          std::max(std::abs(p.x() - s.spawn.x()), std::abs(p.y() - s.spawn.y())) > half;
       EXPECT_NEAR(s.off_platform_distance - before[i].off_platform_distance, off ? step : 0.0,
                   1e-12);
       EXPECT_NEAR(s.metrics.distance - before[i].metrics.distance, step, 1e-12);
