@@ -143,6 +143,10 @@ void SegmentAgainstBox(const Vec3& a_S, const Vec3& b_S, const Vec3& axis_S, dou
   // The least overlap over all faces is the separating face (SAT on the box's axes); when it is
   // not admissible (it would push the box down, or into the column), the segment has no contact
   // of its own, unless an admissible face ties.
+  // A contact normal n (box frame) is admissible if it lies in the feature's range and points up.
+  const auto admissible = [&](const Vec3& n) {
+    return n.dot(axis_S) >= cos_admit && (X_WS.R * n).z() >= -kFaceTolerance;
+  };
   int face_k = -1;
   double face_s = 0.0, least = std::numeric_limits<double>::infinity();
   double least_any = std::numeric_limits<double>::infinity();
@@ -150,7 +154,7 @@ void SegmentAgainstBox(const Vec3& a_S, const Vec3& b_S, const Vec3& axis_S, dou
     for (const double s : {-1.0, 1.0}) {
       const double overlap = std::max(half[k] - s * e0[k], half[k] - s * e1[k]);
       least_any = std::min(least_any, overlap);
-      if (-s * axis_S[k] < cos_admit || -s * X_WS.R(2, k) < -kFaceTolerance) continue;
+      if (!admissible(-s * Vec3::Unit(k))) continue;
       if (overlap < least) {
         least = overlap;
         face_k = k;
@@ -179,7 +183,7 @@ void SegmentAgainstBox(const Vec3& a_S, const Vec3& b_S, const Vec3& axis_S, dou
         const double overlap = sg > 0 ? std::max(s0, s1) + r : r - std::min(s0, s1);
         least_any = std::min(least_any, overlap);
         const Vec3 n = sg * L;
-        if (n.dot(axis_S) < cos_admit || (X_WS.R * n).z() < -kFaceTolerance) continue;
+        if (!admissible(n)) continue;
         if (overlap < least) {
           least = overlap;
           face_k = -1;
