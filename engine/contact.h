@@ -18,6 +18,13 @@ inline constexpr int kMaxFootContacts = 3;
 /// and counted in ContactSet::dropped.
 inline constexpr int kMaxContacts = 32;
 
+/// Most cones one leg group solves together: a foot's primary contact and up to this many minus
+/// one contacts of the same leg's thigh and shank shapes (ConstraintBlock).
+inline constexpr int kMaxLegGroupCones = 3;
+
+/// Rows of a leg group: 3 per cone and the foot's secondaries' normal rows.
+inline constexpr int kMaxLegGroupRows = 3 * kMaxLegGroupCones + kMaxFootContacts - 1;
+
 /// One point contact between a robot body and the terrain.
 struct Contact {
   int body = 0;              // body index of the robot point (the shank for a foot)
@@ -56,6 +63,14 @@ struct ContactSet {
 /// friction). They act on nearly the same point, so Gauss-Seidel between them converges slowly or
 /// cycles; the solver instead solves each foot's group exactly as one block (the secondaries'
 /// active set by enumeration, the cone by the primary's own solve on the Schur complement).
+///
+/// A leg whose thigh or shank shape touches the terrain while its foot does (a shank on a stair
+/// edge, its foot on the tread below) has the same trouble, worse: the foot and a shank contact
+/// are two points of one rigid body, so their 6 rows have rank 5 (the push along the line between
+/// the points moves nothing) and with different targets both cannot stick; Gauss-Seidel then
+/// raises that internal push sweep after sweep until a cone gives way, and cycles. Such a leg is
+/// one leg group (LegGroup): the foot's block, its secondaries and up to kMaxLegGroupCones - 1
+/// body contacts of the leg, solved exactly together by enumerating the cones' modes.
 struct ConstraintBlock {
   int rows = 3;         // 3 for a contact, 1 for a secondary contact or a joint limit
   int leg = -1;         // leg whose joints the rows touch; -1 if they touch only the base
@@ -84,6 +99,22 @@ struct ConstraintBlock {
   Eigen::Matrix<double, kMaxFootContacts - 1, kMaxFootContacts - 1> G_ss =
       Eigen::Matrix<double, kMaxFootContacts - 1, kMaxFootContacts - 1>::Identity();
   unsigned active_secondaries = 0;  // bit a: secondary a pushed in the last sweep
+  // Leg groups (see above). A body contact with group_primary >= 0 is solved with that foot
+  // primary, whose group_bodies list them.
+  int group_primary = -1;
+  int num_group_bodies = 0;
+  std::array<int, kMaxLegGroupCones - 1> group_bodies{};
+};
+
+/// The Delassus matrix of one leg group's rows: cone c (0 the foot's primary, then its
+/// group_bodies in order) in rows 3c .. 3c+2 (n, t1, t2), then the foot's secondaries' normal
+/// rows. The modes of the last sweep are kept as the next sweep's first guess.
+struct LegGroup {
+  int cones = 0;  // 1 + num_group_bodies of the primary; 0 for a leg without a group
+  int rows = 0;   // 3 * cones + num_secondaries
+  Eigen::Matrix<double, kMaxLegGroupRows, kMaxLegGroupRows> G =
+      Eigen::Matrix<double, kMaxLegGroupRows, kMaxLegGroupRows>::Identity();
+  unsigned mode = 0;  // last sweep's modes (LegGroupMode, engine/contact_solver.cc)
 };
 
 inline constexpr int kMaxConstraints = kMaxContacts + kNumJoints;
@@ -94,6 +125,7 @@ struct ContactSolverWorkspace {
   int num_blocks = 0;
   Vec6 w = Vec6::Zero();         // sum_i W_i lambda_i
   std::array<Vec3, kNumLegs> y;  // sum_{i in leg l} Jl_i^T lambda_i
+  std::array<LegGroup, kNumLegs> leg_groups;
   // Warm start: last step's contacts and their impulses in W.
   std::array<Contact, kMaxContacts> previous;
   std::array<Vec3, kMaxContacts> previous_impulse_W;

@@ -1,7 +1,9 @@
 #include "engine/contact_solver.h"
 
+#include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "engine/arrow_factor.h"
@@ -99,24 +101,16 @@ Vec3 SlidingImpulse(double lambda_n, double mu, const Eigen::Vector2d& u) {
 
 Eigen::Vector2d UnitAt(double theta) { return {std::cos(theta), std::sin(theta)}; }
 
-// The exact impulse of one contact with Delassus block G (inverse G_inv) given c0, its velocity
-// without its own impulse; updates the block's slip warm start. When no consistent slip exists
-// (degenerate G) it pushes along the normal only and sets *degenerate, if given.
-Vec3 SolveContact(const Mat3& G, const Mat3& G_inv, const Vec3& c0, ConstraintBlock* blk,
-                  bool* degenerate = nullptr) {
+// The sliding impulse *lambda of one contact (on its cone's edge, the friction against the
+// slip) with Delassus block G given c0, its velocity without its own impulse, and ln0 =
+// (target - c0_n) / G_nn, the push without friction. Newton from the last sweep's slip direction
+// (was_sliding) or from the slip of a frictionless push, turning u by atan(step) per iteration
+// (no trigonometry); then, if Newton does not settle, a bracketed bisection over the circle.
+// Returns false, leaving the block's slip warm start as it was, if no consistent slip exists
+// (degenerate G).
+bool SolveSliding(const Mat3& G, const Vec3& c0, double ln0, bool was_sliding, ConstraintBlock* blk,
+                  Vec3* lambda) {
   const double target = blk->target, mu = blk->mu;
-  const bool was_sliding = blk->sliding;
-  blk->sliding = false;
-  if (c0.x() >= target) return Vec3::Zero();  // separates (or closes no faster than allowed)
-  // Sticking: c = (target, 0, 0).
-  const Vec3 stick = G_inv * (Vec3(target, 0.0, 0.0) - c0);
-  if (stick.x() >= 0.0 && stick.tail<2>().norm() <= mu * stick.x()) return stick;
-  const double ln0 = (target - c0.x()) / G(0, 0);
-  if (mu <= 0.0) return Vec3(std::max(0.0, ln0), 0.0, 0.0);
-
-  // Sliding. Newton from the last sweep's slip direction, or from the slip of a frictionless
-  // push, turning u by atan(step) per iteration (no trigonometry); then, if Newton does not
-  // settle, a bracketed bisection over the circle.
   Eigen::Vector2d u = blk->slip_direction;
   if (!was_sliding) {
     const Eigen::Vector2d s0 = c0.tail<2>() + ln0 * Eigen::Vector2d(G(1, 0), G(2, 0));
@@ -133,7 +127,8 @@ Vec3 SolveContact(const Mat3& G, const Mat3& G_inv, const Vec3& c0, ConstraintBl
       if (!done.valid || done.along < 0.0) break;
       blk->sliding = true;
       blk->slip_direction = u;
-      return SlidingImpulse(done.lambda_n, mu, u);
+      *lambda = SlidingImpulse(done.lambda_n, mu, u);
+      return true;
     }
   }
   // A coarse grid first; a finer one if it brackets no consistent root (two roots close
@@ -160,13 +155,33 @@ Vec3 SolveContact(const Mat3& G, const Mat3& G_inv, const Vec3& c0, ConstraintBl
         if (e.valid && e.along >= 0.0) {
           blk->sliding = true;
           blk->slip_direction = UnitAt(root);
-          return SlidingImpulse(e.lambda_n, mu, UnitAt(root));
+          *lambda = SlidingImpulse(e.lambda_n, mu, UnitAt(root));
+          return true;
         }
       }
       prev_theta = th;
       prev = cur;
     }
   }
+  return false;
+}
+
+// The exact impulse of one contact with Delassus block G (inverse G_inv) given c0, its velocity
+// without its own impulse; updates the block's slip warm start. When no consistent slip exists
+// (degenerate G) it pushes along the normal only and sets *degenerate, if given.
+Vec3 SolveContact(const Mat3& G, const Mat3& G_inv, const Vec3& c0, ConstraintBlock* blk,
+                  bool* degenerate = nullptr) {
+  const double target = blk->target, mu = blk->mu;
+  const bool was_sliding = blk->sliding;
+  blk->sliding = false;
+  if (c0.x() >= target) return Vec3::Zero();  // separates (or closes no faster than allowed)
+  // Sticking: c = (target, 0, 0).
+  const Vec3 stick = G_inv * (Vec3(target, 0.0, 0.0) - c0);
+  if (stick.x() >= 0.0 && stick.tail<2>().norm() <= mu * stick.x()) return stick;
+  const double ln0 = (target - c0.x()) / G(0, 0);
+  if (mu <= 0.0) return Vec3(std::max(0.0, ln0), 0.0, 0.0);
+  Vec3 slide;
+  if (SolveSliding(G, c0, ln0, was_sliding, blk, &slide)) return slide;
   // Degenerate (no consistent slip direction): push along the normal only.
   if (degenerate != nullptr) *degenerate = true;
   return Vec3(std::max(0.0, ln0), 0.0, 0.0);
@@ -280,6 +295,409 @@ void SolveFootGroup(const ContactSolverWorkspace& ws, const Vec3& c0_p, const Se
   *lambda_s = ls;
 }
 
+using GroupVec = Eigen::Matrix<double, kMaxLegGroupRows, 1>;
+// The solves' matrices, at most kMaxLegGroupRows square; their capacity is rounded up to whole
+// 512-bit packets, which GCC's -Warray-bounds otherwise flags under -march=native.
+inline constexpr int kGroupSolveCapacity = 16;
+static_assert(kGroupSolveCapacity >= kMaxLegGroupRows);
+using GroupMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kGroupSolveCapacity,
+                               kGroupSolveCapacity>;
+
+// Modes of a leg group's cones (one base-3 digit each) and its secondaries (one bit each, above
+// the digits): mode = sum_c cone_mode_c 3^c + secondaries * 3^cones.
+enum ConeMode { kOff = 0, kStick = 1, kSlide = 2 };
+
+int PowerOf3(int k) {
+  int p = 1;
+  for (int i = 0; i < k; ++i) p *= 3;
+  return p;
+}
+
+// The cones of a leg group, the foot's primary first.
+std::array<ConstraintBlock*, kMaxLegGroupCones> GroupCones(ContactSolverWorkspace* ws,
+                                                           int primary) {
+  std::array<ConstraintBlock*, kMaxLegGroupCones> cone{};
+  ConstraintBlock& p = ws->blocks[primary];
+  cone[0] = &p;
+  for (int c = 1; c <= p.num_group_bodies; ++c) cone[c] = &ws->blocks[p.group_bodies[c - 1]];
+  return cone;
+}
+
+// A mode of a leg group: its cones' modes, its active secondaries, the rows it holds at their
+// targets (a sticking cone's three, its normal only if frictionless; an active secondary's
+// normal) and its sliding cones.
+struct GroupMode {
+  std::array<ConeMode, kMaxLegGroupCones> cone{};
+  unsigned secondaries = 0;
+  std::array<int, kMaxLegGroupRows> linear{};
+  int num_linear = 0;
+  std::array<int, kMaxLegGroupCones> slides{};
+  int num_slides = 0;
+};
+
+using GroupSolveVec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kGroupSolveCapacity, 1>;
+using GroupRows = Eigen::Block<const Eigen::Matrix<double, kMaxLegGroupRows, kMaxLegGroupRows>>;
+
+// The impulses *l of mode md when its sliding cone slides[j] slides along u[j] (friction
+// -mu lambda_n u[j], or none if frictionless is set): the linear rows and the sliding cones'
+// normal rows at their targets, one linear solve. A tiny Tikhonov shift keeps the solve finite
+// where two sticking cones on one rigid body make it singular; the caller checks the rows.
+// Also returns the velocities *c = c0 + G l. False if the solve fails.
+bool ModeImpulses(const GroupRows& G, const GroupVec& c0, const GroupVec& target,
+                  const std::array<double, kMaxLegGroupCones>& mu, const GroupMode& md,
+                  const std::array<Eigen::Vector2d, kMaxLegGroupCones>& u, bool frictionless,
+                  GroupVec* l, GroupVec* c) {
+  const int nl = md.num_linear, n = nl + md.num_slides;
+  std::array<int, kMaxLegGroupRows> row;  // the equation of each unknown
+  std::array<Vec3, kMaxLegGroupCones> d;  // the sliding cones' impulse directions
+  for (int v = 0; v < nl; ++v) row[v] = md.linear[v];
+  for (int j = 0; j < md.num_slides; ++j) {
+    const int s = md.slides[j];
+    row[nl + j] = 3 * s;
+    const double m = frictionless ? 0.0 : mu[s];
+    d[j] = Vec3(1.0, -m * u[j].x(), -m * u[j].y());
+  }
+  GroupMat A(n, n);
+  GroupSolveVec b(n);
+  double scale = 0.0;
+  for (int r = 0; r < n; ++r) {
+    b[r] = target[row[r]] - c0[row[r]];
+    for (int v = 0; v < nl; ++v) A(r, v) = G(row[r], row[v]);
+    for (int j = 0; j < md.num_slides; ++j) {
+      A(r, nl + j) = G.block<1, 3>(row[r], 3 * md.slides[j]).dot(d[j]);
+    }
+    scale = std::max(scale, std::abs(A(r, r)));
+  }
+  A.diagonal().array() += 1e-12 * scale;
+  const Eigen::PartialPivLU<GroupMat> lu(A);
+  const GroupSolveVec z = lu.solve(b);
+  if (!z.allFinite()) return false;
+  l->setZero();
+  for (int v = 0; v < nl; ++v) (*l)[row[v]] = z[v];
+  for (int j = 0; j < md.num_slides; ++j) l->segment<3>(3 * md.slides[j]) = z[nl + j] * d[j];
+  *c = c0;
+  c->head(G.rows()).noalias() += G * l->head(G.rows());
+  return true;
+}
+
+// The sliding cones' misalignment for mode md with slip directions u: f_j the signed angle from
+// u_j to the slip s_j (c[3 s + 1 .. 3 s + 2]), zero only when the slip is along u_j, so that the
+// friction -mu lambda_n u_j opposes it.
+Eigen::Vector3d Misalignment(const GroupMode& md,
+                             const std::array<Eigen::Vector2d, kMaxLegGroupCones>& u,
+                             const GroupVec& c) {
+  Eigen::Vector3d f = Eigen::Vector3d::Zero();
+  for (int j = 0; j < md.num_slides; ++j) {
+    const Eigen::Vector2d slip = c.segment<2>(3 * md.slides[j] + 1);
+    f[j] = std::atan2(u[j].x() * slip.y() - u[j].y() * slip.x(), u[j].dot(slip));
+  }
+  return f;
+}
+
+Eigen::Vector2d Rotated(const Eigen::Vector2d& u, double angle) {
+  const double c = std::cos(angle), s = std::sin(angle);
+  return {c * u.x() - s * u.y(), s * u.x() + c * u.y()};
+}
+
+// Newton's method on the slip angles of mode md's sliding cones (Misalignment = 0, Jacobian by
+// forward differences, a backtracking line search on |f|^2, steps of at most 0.5 rad) from *u.
+// True if it settles with every sliding cone pushing.
+bool NewtonGroupSlides(const GroupRows& G, const GroupVec& c0, const GroupVec& target,
+                       const std::array<double, kMaxLegGroupCones>& mu, const GroupMode& md,
+                       std::array<Eigen::Vector2d, kMaxLegGroupCones>* u, GroupVec* l,
+                       GroupVec* c) {
+  constexpr double kFdStep = 1e-7;           // rad
+  constexpr double kAngleTolerance = 1e-10;  // rad
+  const int ns = md.num_slides;
+  if (!ModeImpulses(G, c0, target, mu, md, *u, false, l, c)) return false;
+  Eigen::Vector3d f = Misalignment(md, *u, *c);
+  for (int it = 0; it < 20; ++it) {
+    if (f.cwiseAbs().maxCoeff() <= kAngleTolerance) {
+      for (int j = 0; j < ns; ++j) {
+        if ((*l)[3 * md.slides[j]] < 0.0) return false;
+      }
+      return true;
+    }
+    Eigen::Matrix3d J = Eigen::Matrix3d::Identity();
+    for (int j = 0; j < ns; ++j) {
+      std::array<Eigen::Vector2d, kMaxLegGroupCones> u_h = *u;
+      u_h[j] = Rotated(u_h[j], kFdStep);
+      GroupVec l_h, c_h;
+      if (!ModeImpulses(G, c0, target, mu, md, u_h, false, &l_h, &c_h)) return false;
+      J.col(j) = (Misalignment(md, u_h, c_h) - f) / kFdStep;
+    }
+    // Rows and columns past ns: identity and zeros, so their step is 0.
+    Eigen::Vector3d step = -J.partialPivLu().solve(f);
+    const double largest = step.cwiseAbs().maxCoeff();
+    if (!std::isfinite(largest)) return false;
+    if (largest > 0.5) step *= 0.5 / largest;
+    double a = 1.0;
+    std::array<Eigen::Vector2d, kMaxLegGroupCones> u_next = *u;
+    GroupVec l_next, c_next;
+    Eigen::Vector3d f_next;
+    for (int ls = 0; ls < 8; ++ls, a *= 0.5) {
+      for (int j = 0; j < ns; ++j) u_next[j] = Rotated((*u)[j], a * step[j]);
+      if (!ModeImpulses(G, c0, target, mu, md, u_next, false, &l_next, &c_next)) return false;
+      f_next = Misalignment(md, u_next, c_next);
+      if (f_next.squaredNorm() < (1.0 - 1e-4 * a) * f.squaredNorm()) break;
+    }
+    *u = u_next;
+    *l = l_next;
+    *c = c_next;
+    f = f_next;
+  }
+  return false;
+}
+
+// The unit vector at grid point `code` of a grid of per_cone angles per sliding cone, cone j.
+Eigen::Vector2d GridDirection(int code, int per_cone, int j) {
+  for (int i = 0; i < j; ++i) code /= per_cone;
+  return Rotated(Eigen::Vector2d::UnitX(), 2.0 * std::numbers::pi * (code % per_cone) / per_cone);
+}
+
+// Mode md with two or more sliding cones: Newton (above) from the last sweep's slip directions,
+// or from the slips of frictionless pushes; if that fails, against the friction of the current
+// impulses `current`, then from the best few points of a coarse grid over the slip angles (the
+// misalignment has spurious minima: on the 27 rough-ground and stair groups where the first start
+// failed, one restart found every solution).
+bool SolveGroupSlides(const GroupRows& G, const GroupVec& c0, const GroupVec& target,
+                      const std::array<double, kMaxLegGroupCones>& mu, const GroupMode& md,
+                      const std::array<ConstraintBlock*, kMaxLegGroupCones>& cone,
+                      const std::array<bool, kMaxLegGroupCones>& was_sliding,
+                      const GroupVec& current, std::array<Eigen::Vector2d, kMaxLegGroupCones>* u,
+                      GroupVec* l, GroupVec* c) {
+  constexpr int kRestarts = 4;
+  const int ns = md.num_slides;
+  if (!ModeImpulses(G, c0, target, mu, md, *u, true, l, c)) return false;
+  for (int j = 0; j < ns; ++j) {
+    const int s = md.slides[j];
+    const Eigen::Vector2d slip = c->segment<2>(3 * s + 1);
+    (*u)[j] = was_sliding[s] ? cone[s]->slip_direction
+                             : (slip.norm() > 0.0 ? Eigen::Vector2d(slip.normalized())
+                                                  : Eigen::Vector2d::UnitX());
+  }
+  if (NewtonGroupSlides(G, c0, target, mu, md, u, l, c)) return true;
+  // Against the friction of the current impulses (near a solution after a few sweeps).
+  bool has_friction = true;
+  for (int j = 0; j < ns; ++j) {
+    const Eigen::Vector2d friction = current.segment<2>(3 * md.slides[j] + 1);
+    has_friction = has_friction && friction.norm() > 0.0;
+    if (has_friction) (*u)[j] = -friction.normalized();
+  }
+  if (has_friction && NewtonGroupSlides(G, c0, target, mu, md, u, l, c)) return true;
+  // The grid: 8 angles per cone for two sliding cones, 4 for three; the kRestarts points with
+  // the smallest |f|^2 whose sliding cones all push.
+  const int per_cone = ns == 2 ? 8 : 4;
+  int points = 1;
+  for (int j = 0; j < ns; ++j) points *= per_cone;
+  std::array<double, kRestarts> best_merit;
+  std::array<int, kRestarts> best_point;
+  best_merit.fill(std::numeric_limits<double>::infinity());
+  best_point.fill(-1);
+  for (int g = 0; g < points; ++g) {
+    std::array<Eigen::Vector2d, kMaxLegGroupCones> u_g;
+    u_g.fill(Eigen::Vector2d::UnitX());
+    for (int j = 0; j < ns; ++j) u_g[j] = GridDirection(g, per_cone, j);
+    GroupVec l_g, c_g;
+    if (!ModeImpulses(G, c0, target, mu, md, u_g, false, &l_g, &c_g)) continue;
+    bool pushes = true;
+    for (int j = 0; j < ns; ++j) pushes = pushes && l_g[3 * md.slides[j]] >= 0.0;
+    if (!pushes) continue;
+    double merit = Misalignment(md, u_g, c_g).squaredNorm();
+    int point = g;
+    for (int r = 0; r < kRestarts; ++r) {  // insertion into the sorted list
+      if (merit < best_merit[r]) {
+        std::swap(merit, best_merit[r]);
+        std::swap(point, best_point[r]);
+      }
+    }
+  }
+  for (int r = 0; r < kRestarts && best_point[r] >= 0; ++r) {
+    for (int j = 0; j < ns; ++j) (*u)[j] = GridDirection(best_point[r], per_cone, j);
+    if (NewtonGroupSlides(G, c0, target, mu, md, u, l, c)) return true;
+  }
+  return false;
+}
+
+// The exact impulses *lambda (rows as in LegGroup) of a leg group given c0, the velocities of
+// its rows without the group's own impulses. Each mode (the last sweep's first, then the others
+// in a fixed order) holds its linear rows at their targets (GroupMode). With one sliding cone s
+// the linear rows L are eliminated,
+//   lambda_L = A^-1 (t_L - c0_L - G_Ls lambda_s),  A = G_LL,
+// and s solves its cone edge exactly on the Schur complement G_ss - G_sL A^-1 G_Ls
+// (SolveSliding); with more, Newton on their slip angles (SolveGroupSlides). A is only positive
+// semi-definite when two sticking cones lie on one rigid body (a foot and its shank), so it is
+// factored with a tiny Tikhonov shift and every held row of the answer is checked against its
+// target: a mode whose rows cannot all hold (the rigid body cannot meet both targets) is
+// rejected. The answer is the first mode whose sticking impulses lie in their cones, whose
+// sliding impulses push, whose off cones and inactive secondaries do not approach faster than
+// allowed, and whose rows hold. If there is none, one contact-by-contact pass from the current
+// impulses (in/out). Checked against J v_next by
+// ContactTest.FootContactGroupsSatisfyTheContactConditions and
+// ContactTest.FootUnderACyclingShankContactStaysSupported.
+void SolveLegGroup(const GroupVec& c0, int primary, ContactSolverWorkspace* ws, LegGroup* group,
+                   GroupVec* lambda) {
+  constexpr double kEps = 1e-10;          // N s, and m/s for the approach checks
+  constexpr double kRowTolerance = 1e-8;  // m/s a held row may miss its target by
+  ConstraintBlock& p = ws->blocks[primary];
+  const std::array<ConstraintBlock*, kMaxLegGroupCones> cone = GroupCones(ws, primary);
+  const int k = group->cones, m = p.num_secondaries, n = group->rows;
+  const auto& G_full = group->G;
+  const GroupRows G = G_full.topLeftCorner(n, n);
+  GroupVec target = GroupVec::Zero();
+  std::array<bool, kMaxLegGroupCones> was_sliding{};
+  std::array<double, kMaxLegGroupCones> mu{};
+  for (int c = 0; c < k; ++c) {
+    target[3 * c] = cone[c]->target;
+    was_sliding[c] = cone[c]->sliding;
+    mu[c] = cone[c]->mu;
+  }
+  for (int a = 0; a < m; ++a) target[3 * k + a] = ws->blocks[p.secondaries[a]].target;
+  const unsigned cone_codes = PowerOf3(k);
+  const unsigned num_modes = cone_codes << m;
+  for (unsigned i = 0; i < num_modes; ++i) {
+    const unsigned mode = i == 0 ? group->mode : (i <= group->mode ? i - 1 : i);
+    GroupMode md;
+    bool frictionless_slide = false;
+    for (int c = 0, code = mode % cone_codes; c < k; ++c, code /= 3) {
+      md.cone[c] = static_cast<ConeMode>(code % 3);
+      if (md.cone[c] == kSlide) {
+        md.slides[md.num_slides++] = c;
+        frictionless_slide = frictionless_slide || !(mu[c] > 0.0);
+      } else if (md.cone[c] == kStick) {
+        md.linear[md.num_linear++] = 3 * c;
+        if (mu[c] > 0.0) {
+          md.linear[md.num_linear++] = 3 * c + 1;
+          md.linear[md.num_linear++] = 3 * c + 2;
+        }
+      }
+    }
+    md.secondaries = mode / cone_codes;
+    for (int a = 0; a < m; ++a) {
+      if (md.secondaries & (1u << a)) md.linear[md.num_linear++] = 3 * k + a;
+    }
+    if (frictionless_slide) continue;  // a frictionless cone's push is its stick mode
+    GroupVec l = GroupVec::Zero(), c = c0;
+    std::array<Eigen::Vector2d, kMaxLegGroupCones> u;
+    u.fill(Eigen::Vector2d::UnitX());
+    const int nl = md.num_linear;
+    if (md.num_slides >= 2) {
+      if (!SolveGroupSlides(G, c0, target, mu, md, cone, was_sliding, *lambda, &u, &l, &c))
+        continue;
+    } else if (md.num_slides == 1) {
+      const int s = md.slides[0];
+      GroupMat A(nl, nl), A_s(nl, 3);  // G_LL, G_Ls
+      GroupSolveVec r(nl);
+      double scale = 0.0;
+      for (int a = 0; a < nl; ++a) {
+        r[a] = target[md.linear[a]] - c0[md.linear[a]];
+        for (int b = 0; b < nl; ++b) A(a, b) = G(md.linear[a], md.linear[b]);
+        A_s.row(a) = G.block<1, 3>(md.linear[a], 3 * s);
+        scale = std::max(scale, A(a, a));
+      }
+      Mat3 G_eff = G.block<3, 3>(3 * s, 3 * s);
+      Vec3 c0_eff = c0.segment<3>(3 * s);
+      GroupSolveVec x0(nl);
+      GroupMat X(nl, 3);
+      if (nl > 0) {
+        A.diagonal().array() += 1e-12 * scale;
+        const Eigen::LLT<GroupMat> llt(A);
+        if (llt.info() != Eigen::Success) continue;
+        x0 = llt.solve(r);
+        X = llt.solve(A_s);  // A^-1 G_Ls
+        G_eff.noalias() -= A_s.transpose() * X;
+        c0_eff.noalias() += A_s.transpose() * x0;
+      }
+      if (c0_eff.x() >= target[3 * s] || !(G_eff(0, 0) > 0.0)) continue;
+      const double ln0 = (target[3 * s] - c0_eff.x()) / G_eff(0, 0);
+      Vec3 x_s;
+      if (!SolveSliding(G_eff, c0_eff, ln0, was_sliding[s], cone[s], &x_s)) continue;
+      u[0] = cone[s]->slip_direction;
+      if (nl > 0) {
+        const GroupSolveVec x = x0 - X * x_s;
+        for (int a = 0; a < nl; ++a) l[md.linear[a]] = x[a];
+      }
+      l.segment<3>(3 * s) = x_s;
+      c.head(n).noalias() += G * l.head(n);
+    } else if (nl > 0) {
+      if (!ModeImpulses(G, c0, target, mu, md, u, false, &l, &c)) continue;
+    }
+    // The checks.
+    bool consistent = true;
+    for (int a = 0; a < nl && consistent; ++a) {
+      consistent = std::abs(c[md.linear[a]] - target[md.linear[a]]) <= kRowTolerance;
+    }
+    for (int j = 0; j < md.num_slides && consistent; ++j) {
+      const int row = 3 * md.slides[j];
+      consistent = std::abs(c[row] - target[row]) <= kRowTolerance && l[row] >= -kEps;
+    }
+    for (int cc = 0; cc < k && consistent; ++cc) {
+      const Vec3 lc = l.segment<3>(3 * cc);
+      if (md.cone[cc] == kStick) {
+        consistent = lc.x() >= -kEps && lc.tail<2>().norm() <= mu[cc] * lc.x() + kEps;
+      } else if (md.cone[cc] == kOff) {
+        consistent = c[3 * cc] >= target[3 * cc] - kEps;
+      }
+    }
+    for (int a = 0; a < m && consistent; ++a) {
+      const int row = 3 * k + a;
+      consistent = (md.secondaries & (1u << a)) ? l[row] >= -kEps : c[row] >= target[row] - kEps;
+    }
+    if (!consistent) continue;
+    // Project the last rounding into the cones.
+    for (int cc = 0; cc < k; ++cc) {
+      if (md.cone[cc] == kOff) continue;
+      const double ln = std::max(0.0, l[3 * cc]);
+      const double lt = l.segment<2>(3 * cc + 1).norm();
+      const double limit = mu[cc] * ln;
+      l[3 * cc] = ln;
+      if (lt > limit) l.segment<2>(3 * cc + 1) *= lt > 0.0 ? limit / lt : 0.0;
+    }
+    for (int a = 0; a < m; ++a) l[3 * k + a] = std::max(0.0, l[3 * k + a]);
+    for (int cc = 0; cc < k; ++cc) cone[cc]->sliding = md.cone[cc] == kSlide;
+    for (int j = 0; j < md.num_slides; ++j) cone[md.slides[j]]->slip_direction = u[j];
+    p.active_secondaries = md.secondaries;
+    group->mode = mode;
+    *lambda = l;
+    return;
+  }
+  // No mode is consistent: one pass contact by contact from the current impulses, as the sweeps
+  // would without the group (the foot with its secondaries, then the body contacts), so that
+  // the sweeps' residual still tells whether they converge.
+  GroupVec l = *lambda;
+  {
+    const GroupVec cv = c0 + G_full * l;
+    Vec3 lp = l.head<3>();
+    SecondaryVec ls = SecondaryVec::Zero(), c0_s = SecondaryVec::Zero();
+    for (int a = 0; a < m; ++a) ls[a] = l[3 * k + a];
+    Vec3 c0_p = cv.head<3>() - p.G * lp;
+    for (int a = 0; a < m; ++a) {
+      c0_p -= G.block<3, 1>(0, 3 * k + a) * ls[a];
+      c0_s[a] = cv[3 * k + a] - G.block<1, 3>(3 * k + a, 0).dot(lp);
+      for (int b = 0; b < m; ++b) c0_s[a] -= G(3 * k + a, 3 * k + b) * ls[b];
+    }
+    if (m > 0) {
+      SolveFootGroup(*ws, c0_p, c0_s, &p, &lp, &ls);
+    } else {
+      lp = SolveContact(p.G, p.G_inv, c0_p, &p);
+    }
+    l.head<3>() = lp;
+    for (int a = 0; a < m; ++a) l[3 * k + a] = ls[a];
+  }
+  for (int cc = 1; cc < k; ++cc) {
+    ConstraintBlock* b = cone[cc];
+    const Vec3 own = l.segment<3>(3 * cc);
+    const Vec3 cv = c0.segment<3>(3 * cc) + G.middleRows<3>(3 * cc) * l.head(n) - b->G * own;
+    l.segment<3>(3 * cc) = SolveContact(b->G, b->G_inv, cv, b);
+  }
+  unsigned mode = 0, digit = 1;
+  for (int cc = 0; cc < k; ++cc, digit *= 3) {
+    if (l[3 * cc] > 0.0) mode += digit * (cone[cc]->sliding ? kSlide : kStick);
+  }
+  group->mode = mode + cone_codes * p.active_secondaries;
+  *lambda = l;
+}
+
 // Applies the change delta of block blk's impulse to the accumulated velocities.
 void Accumulate(const ConstraintBlock& blk, const Vec3& delta, ContactSolverWorkspace* ws) {
   ws->w.noalias() += blk.W * delta;
@@ -343,6 +761,69 @@ void GroupFootContacts(Data* data) {
     for (int a = 0; a < p.num_secondaries; ++a) {
       if (ws.blocks[p.secondaries[a]].lambda.x() > 0.0) p.active_secondaries |= 1u << a;
     }
+  }
+}
+
+// Delassus block J_a H^-1 J_b^T between two blocks of one leg: W_a^T W_b + K_a Jl_b^T.
+Mat3 CrossDelassus(const ConstraintBlock& a, const ConstraintBlock& b) {
+  Mat3 G = a.W.transpose() * b.W;
+  G.noalias() += a.K * b.Jl.transpose();
+  return G;
+}
+
+// Puts up to kMaxLegGroupCones - 1 contacts of a leg's thigh and shank shapes (the first ones)
+// into a leg group with the leg's foot, if the foot touches too (ConstraintBlock), and fills the
+// group's Delassus matrix. After GroupFootContacts.
+void GroupLegContacts(Data* data) {
+  ContactSolverWorkspace& ws = data->solver;
+  std::array<int, kNumLegs> foot;
+  foot.fill(-1);
+  for (LegGroup& g : ws.leg_groups) g.cones = 0;
+  for (int i = 0; i < ws.num_blocks; ++i) {
+    ConstraintBlock& blk = ws.blocks[i];
+    blk.group_primary = -1;
+    blk.num_group_bodies = 0;
+    const int leg = data->contacts.contacts[blk.contact].leg;
+    if (leg >= 0 && blk.primary < 0) foot[leg] = i;
+  }
+  for (int i = 0; i < ws.num_blocks; ++i) {
+    ConstraintBlock& blk = ws.blocks[i];
+    if (blk.leg < 0 || data->contacts.contacts[blk.contact].leg >= 0) continue;
+    const int f = foot[blk.leg];
+    if (f < 0 || ws.blocks[f].num_group_bodies == kMaxLegGroupCones - 1) continue;
+    ConstraintBlock& p = ws.blocks[f];
+    p.group_bodies[p.num_group_bodies++] = i;
+    blk.group_primary = f;
+  }
+  for (int l = 0; l < kNumLegs; ++l) {
+    if (foot[l] < 0 || ws.blocks[foot[l]].num_group_bodies == 0) continue;
+    LegGroup& g = ws.leg_groups[l];
+    const std::array<ConstraintBlock*, kMaxLegGroupCones> cone = GroupCones(&ws, foot[l]);
+    const ConstraintBlock& p = *cone[0];
+    const int k = 1 + p.num_group_bodies, m = p.num_secondaries;
+    g.cones = k;
+    g.rows = 3 * k + m;
+    g.G.setZero();
+    for (int a = 0; a < k; ++a) {
+      g.G.block<3, 3>(3 * a, 3 * a) = cone[a]->G;
+      for (int b = a + 1; b < k; ++b) {
+        const Mat3 G_ab = CrossDelassus(*cone[a], *cone[b]);
+        g.G.block<3, 3>(3 * a, 3 * b) = G_ab;
+        g.G.block<3, 3>(3 * b, 3 * a) = G_ab.transpose();
+      }
+      for (int s = 0; s < m; ++s) {
+        const Vec3 G_as = CrossDelassus(*cone[a], ws.blocks[p.secondaries[s]]).col(0);
+        g.G.block<3, 1>(3 * a, 3 * k + s) = G_as;
+        g.G.block<1, 3>(3 * k + s, 3 * a) = G_as.transpose();
+      }
+    }
+    g.G.block(3 * k, 3 * k, m, m) = p.G_ss.topLeftCorner(m, m);
+    // The warm start's modes as the first guess.
+    g.mode = 0;
+    for (int a = 0, digit = 1; a < k; ++a, digit *= 3) {
+      if (cone[a]->lambda.x() > 0.0) g.mode += digit * kStick;
+    }
+    g.mode += PowerOf3(k) * p.active_secondaries;
   }
 }
 
@@ -449,6 +930,7 @@ void BuildConstraints(const Model& model, const VecV& v_free, Data* data) {
   }
 
   GroupFootContacts(data);
+  GroupLegContacts(data);
 
   // Joint limits: one-sided, active when the free motion would cross the limit this step.
   for (int j = 0; j < kNumJoints && ws.num_blocks < kMaxConstraints; ++j) {
@@ -486,7 +968,40 @@ VecV SolveConstraints(const Model& model, Data* data) {
     double largest = 0.0;
     for (int i = 0; i < ws.num_blocks; ++i) {
       ConstraintBlock& blk = ws.blocks[i];
-      if (blk.primary >= 0) continue;  // solved with its primary
+      if (blk.primary >= 0 || blk.group_primary >= 0) continue;  // solved with its primary
+      if (blk.num_group_bodies > 0) {
+        // The leg group together (ConstraintBlock, LegGroup).
+        LegGroup& group = ws.leg_groups[blk.leg];
+        const std::array<ConstraintBlock*, kMaxLegGroupCones> cone = GroupCones(&ws, i);
+        const int k = group.cones;
+        GroupVec old = GroupVec::Zero(), c = GroupVec::Zero();
+        for (int cc = 0; cc < k; ++cc) {
+          old.segment<3>(3 * cc) = cone[cc]->lambda;
+          c.segment<3>(3 * cc) = BlockVelocity(ws, *cone[cc]);
+        }
+        for (int a = 0; a < blk.num_secondaries; ++a) {
+          const ConstraintBlock& sec = ws.blocks[blk.secondaries[a]];
+          old[3 * k + a] = sec.lambda.x();
+          c[3 * k + a] = NormalVelocity(ws, sec);
+        }
+        const GroupVec c0 = c - group.G * old;
+        GroupVec next = old;
+        SolveLegGroup(c0, i, &ws, &group, &next);
+        for (int cc = 0; cc < k; ++cc) {
+          const Vec3 delta = next.segment<3>(3 * cc) - old.segment<3>(3 * cc);
+          Accumulate(*cone[cc], delta, &ws);
+          cone[cc]->lambda = next.segment<3>(3 * cc);
+          largest = std::max(largest, delta.cwiseAbs().maxCoeff());
+        }
+        for (int a = 0; a < blk.num_secondaries; ++a) {
+          ConstraintBlock& sec = ws.blocks[blk.secondaries[a]];
+          const double d = next[3 * k + a] - old[3 * k + a];
+          Accumulate(sec, Vec3(d, 0.0, 0.0), &ws);
+          sec.lambda.x() = next[3 * k + a];
+          largest = std::max(largest, std::abs(d));
+        }
+        continue;
+      }
       if (blk.num_secondaries > 0) {
         const int m = blk.num_secondaries;
         SecondaryVec old_s = SecondaryVec::Zero(), c_s = SecondaryVec::Zero();

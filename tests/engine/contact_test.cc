@@ -259,14 +259,13 @@ TEST(ContactTest, StressOnEveryTerrain) {
   }
 }
 
-// Known failure, disabled until the solver handles it (see the stress test's comment). A state
-// from the stress test on stairs_up (seed 3, difficulty 1, spawned over the whole tile) where
-// Gauss-Seidel cycles: the front-left shank capsule presses on a stair edge while its foot lands
-// on the tread below; the impulses change by 8-10 N s every sweep, the 500-sweep cap leaves the
-// foot with no impulse and it sinks 2.6 cm in 5 steps. Under-relaxation after 100 sweeps
-// (omega 0.3) kept it within 0.9 mm but slowed converging steps to ~140 sweeps and was not kept;
-// solving the shank's and the foot's contacts as one block is the intended fix.
-TEST(ContactTest, DISABLED_FootUnderACyclingShankContactStaysSupported) {
+// A state from the stress test on stairs_up (seed 3, difficulty 1, spawned over the whole tile):
+// the front-left shank capsule presses on a stair edge while its foot lands on the tread below.
+// Both are points of the shank, so the two contacts cannot both stick with their different gap
+// targets; contact by contact, Gauss-Seidel raised the push between them sweep after sweep,
+// cycled (impulse changes of 8-10 N s every sweep) and the 500-sweep cap left the foot with no
+// impulse: it sank 2.6 cm in 5 steps. Solved as one leg group (engine/contact.h), both slide.
+TEST(ContactTest, FootUnderACyclingShankContactStaysSupported) {
   const Model model = robots::AnymalC();
   terrains::GeneratorParams params;
   params.difficulty = 1.0;
