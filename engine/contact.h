@@ -115,6 +115,7 @@ struct LegGroup {
   Eigen::Matrix<double, kMaxLegGroupRows, kMaxLegGroupRows> G =
       Eigen::Matrix<double, kMaxLegGroupRows, kMaxLegGroupRows>::Identity();
   unsigned mode = 0;  // last sweep's modes (LegGroupMode, engine/contact_solver.cc)
+  bool exact = true;  // false once no mode was consistent in this step: contact by contact then
 };
 
 inline constexpr int kMaxConstraints = kMaxContacts + kNumJoints;

@@ -456,16 +456,17 @@ Eigen::Vector2d GridDirection(int code, int per_cone, int j) {
 }
 
 // Mode md with two or more sliding cones: Newton (above) from the last sweep's slip directions,
-// or from the slips of frictionless pushes; if that fails, against the friction of the current
-// impulses `current`, then from the best few points of a coarse grid over the slip angles (the
+// or from the slips of frictionless pushes; if that fails and restarts is set, against the
+// friction of the current impulses `current`, then from the best few points of a coarse grid over
+// the slip angles (the
 // misalignment has spurious minima: on the 27 rough-ground and stair groups where the first start
 // failed, one restart found every solution).
 bool SolveGroupSlides(const GroupRows& G, const GroupVec& c0, const GroupVec& target,
                       const std::array<double, kMaxLegGroupCones>& mu, const GroupMode& md,
                       const std::array<ConstraintBlock*, kMaxLegGroupCones>& cone,
                       const std::array<bool, kMaxLegGroupCones>& was_sliding,
-                      const GroupVec& current, std::array<Eigen::Vector2d, kMaxLegGroupCones>* u,
-                      GroupVec* l, GroupVec* c) {
+                      const GroupVec& current, bool restarts,
+                      std::array<Eigen::Vector2d, kMaxLegGroupCones>* u, GroupVec* l, GroupVec* c) {
   constexpr int kRestarts = 4;
   const int ns = md.num_slides;
   if (!ModeImpulses(G, c0, target, mu, md, *u, true, l, c)) return false;
@@ -477,6 +478,7 @@ bool SolveGroupSlides(const GroupRows& G, const GroupVec& c0, const GroupVec& ta
                                                   : Eigen::Vector2d::UnitX());
   }
   if (NewtonGroupSlides(G, c0, target, mu, md, u, l, c)) return true;
+  if (!restarts) return false;
   // Against the friction of the current impulses (near a solution after a few sweeps).
   bool has_friction = true;
   for (int j = 0; j < ns; ++j) {
@@ -554,9 +556,13 @@ void SolveLegGroup(const GroupVec& c0, int primary, ContactSolverWorkspace* ws, 
   }
   for (int a = 0; a < m; ++a) target[3 * k + a] = ws->blocks[p.secondaries[a]].target;
   const unsigned cone_codes = PowerOf3(k);
-  const unsigned num_modes = cone_codes << m;
-  for (unsigned i = 0; i < num_modes; ++i) {
-    const unsigned mode = i == 0 ? group->mode : (i <= group->mode ? i - 1 : i);
+  const unsigned num_modes = group->exact ? cone_codes << m : 0;
+  // Two passes: every mode with one start for its slides, then the modes with two or more
+  // sliding cones again with restarts (SolveGroupSlides), the costly part, only if needed.
+  for (unsigned i = 0; i < 2 * num_modes; ++i) {
+    const bool restarts = i >= num_modes;
+    const unsigned order = i % num_modes;
+    const unsigned mode = order == 0 ? group->mode : (order <= group->mode ? order - 1 : order);
     GroupMode md;
     bool frictionless_slide = false;
     for (int c = 0, code = mode % cone_codes; c < k; ++c, code /= 3) {
@@ -577,12 +583,14 @@ void SolveLegGroup(const GroupVec& c0, int primary, ContactSolverWorkspace* ws, 
       if (md.secondaries & (1u << a)) md.linear[md.num_linear++] = 3 * k + a;
     }
     if (frictionless_slide) continue;  // a frictionless cone's push is its stick mode
+    if (restarts && md.num_slides < 2) continue;
     GroupVec l = GroupVec::Zero(), c = c0;
     std::array<Eigen::Vector2d, kMaxLegGroupCones> u;
     u.fill(Eigen::Vector2d::UnitX());
     const int nl = md.num_linear;
     if (md.num_slides >= 2) {
-      if (!SolveGroupSlides(G, c0, target, mu, md, cone, was_sliding, *lambda, &u, &l, &c))
+      if (!SolveGroupSlides(G, c0, target, mu, md, cone, was_sliding, *lambda, restarts, &u, &l,
+                            &c))
         continue;
     } else if (md.num_slides == 1) {
       const int s = md.slides[0];
@@ -664,6 +672,7 @@ void SolveLegGroup(const GroupVec& c0, int primary, ContactSolverWorkspace* ws, 
   // No mode is consistent: one pass contact by contact from the current impulses, as the sweeps
   // would without the group (the foot with its secondaries, then the body contacts), so that
   // the sweeps' residual still tells whether they converge.
+  group->exact = false;
   GroupVec l = *lambda;
   {
     const GroupVec cv = c0 + G_full * l;
@@ -803,6 +812,7 @@ void GroupLegContacts(Data* data) {
     const int k = 1 + p.num_group_bodies, m = p.num_secondaries;
     g.cones = k;
     g.rows = 3 * k + m;
+    g.exact = true;
     g.G.setZero();
     for (int a = 0; a < k; ++a) {
       g.G.block<3, 3>(3 * a, 3 * a) = cone[a]->G;
