@@ -114,7 +114,7 @@ struct LegGroup {
   int rows = 0;   // 3 * cones + num_secondaries
   Eigen::Matrix<double, kMaxLegGroupRows, kMaxLegGroupRows> G =
       Eigen::Matrix<double, kMaxLegGroupRows, kMaxLegGroupRows>::Identity();
-  unsigned mode = 0;  // last sweep's modes (LegGroupMode, engine/contact_solver.cc)
+  unsigned mode = 0;  // last sweep's modes (ConeMode digits, engine/contact_solver.cc)
   bool exact = true;  // false once no mode was consistent in this step: contact by contact then
 };
 

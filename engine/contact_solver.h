@@ -25,7 +25,9 @@ void BuildConstraints(const Model& model, const VecV& v_free, Data* data);
 /// solution of its own 3x3 problem given the others: no impulse if it separates, else sticking if
 /// that stays inside the cone |lambda_t| <= mu lambda_n, else sliding on the cone with the
 /// friction opposing the slip. A foot with several contacts is one block: its primary's cone and
-/// its secondaries' normal rows solved together exactly (engine/contact.h, ConstraintBlock).
+/// its secondaries' normal rows solved together exactly (engine/contact.h, ConstraintBlock); so is
+/// a foot with the contacts of its own leg's thigh and shank (a leg group), by enumerating the
+/// cones' modes (off, sticking, sliding).
 /// Returns the generalised impulse J^T lambda (kNv x 1).
 VecV SolveConstraints(const Model& model, Data* data);
 
