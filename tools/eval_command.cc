@@ -58,7 +58,7 @@ robots::CamDesign ParseDesign(const std::string& text, const env::EnvConfig& tas
 }
 
 // The task to evaluate on: the policy's training configuration, or another preset with the
-// training's policy interface (FTG, action scaling, rates, history delays) kept.
+// training's policy interface (FTG, action scaling, rates, history delays, observation) kept.
 env::EnvConfig EvaluationTask(const ppo::LoadedPolicy& loaded, const EvalOptions& o) {
   env::EnvConfig trained;
   bool have_trained = false;
@@ -81,6 +81,7 @@ env::EnvConfig EvaluationTask(const ppo::LoadedPolicy& loaded, const EvalOptions
       c.ftg = trained.ftg;
       c.action = trained.action;
       c.history = trained.history;
+      c.observation = trained.observation;
       c.cam = trained.cam;
       c.design_bounds = trained.design_bounds;
     }

@@ -326,7 +326,8 @@ CLI::App* AddTrainCommand(CLI::App& app, TrainOptions* o) {
       ->capture_default_str();
   cmd->add_option("--init", o->init,
                   "start from this policy's weights (policy.bin or model_<it>.ckpt; same "
-                  "architecture)")
+                  "architecture, or fewer privileged features: a flat teacher can start a "
+                  "height-scan run)")
       ->check(CLI::ExistingFile);
   cmd->add_flag("--shipped", o->shipped,
                 "skip training: evaluate the teacher shipped for --task (policies/)");
@@ -414,8 +415,17 @@ int RunTrain(const TrainOptions& o) {
   policy.action_dim = environment.spec().action_dim;
   ppo::Runner runner(&environment, policy, c.ppo, c.runner);
   if (!o.init.empty() && checkpoint.empty()) {
-    runner.InitializePolicy(ppo::LoadPolicy(o.init).policy);
+    ppo::ActorCritic initial = ppo::LoadPolicy(o.init).policy;
     std::printf("initial policy: %s\n", o.init.c_str());
+    const int P0 = initial.config.privileged_dim, P = policy.privileged_dim;
+    if (P0 < P) {  // e.g. a flat teacher (46) fine-tuned with the height scan (181)
+      initial = ppo::WidenPrivileged(initial, P);
+      std::printf(
+          "  privileged observation widened from %d to %d: the new features start with "
+          "zero weights\n",
+          P0, P);
+    }
+    runner.InitializePolicy(initial);
   }
   if (!checkpoint.empty()) {
     runner.LoadCheckpoint(checkpoint);

@@ -90,6 +90,8 @@ std::vector<Field> Fields(EnvConfig* c) {
       {"randomization.command_resample_s", &z.command_resample_s, "command resampling period (s)"},
       {"history.delay_1", &c->history.delay_1, "first history delay (s)"},
       {"history.delay_2", &c->history.delay_2, "second history delay (s)"},
+      {"observation.height_scan", &c->observation.height_scan,
+       "privileged terrain height scan (135 values) for the teacher"},
       {"cam.spring_stiffness", &k.spring_stiffness, "knee spring stiffness k_s (N/m)"},
       {"cam.anchor_x", &k.p_KA[0], "spring anchor x in the knee frame (m)"},
       {"cam.anchor_y", &k.p_KA[1], "spring anchor y in the knee frame (m)"},
@@ -265,12 +267,14 @@ EnvConfig TaskConfig(std::string_view task) {
     c.curriculum.columns = {TerrainType::kStairsUp, TerrainType::kStairsDown};
     c.curriculum.num_rows = 10;
     c.curriculum.max_init_row = 4;
+    c.observation.height_scan = true;
     return c;
   }
   if (task == "rough") {
     c.curriculum.columns = {TerrainType::kSteppingStones, TerrainType::kFlat, TerrainType::kRough};
     c.curriculum.num_rows = 10;
     c.curriculum.max_init_row = 4;
+    c.observation.height_scan = true;
     return c;
   }
   std::string valid;

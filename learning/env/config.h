@@ -105,6 +105,14 @@ struct HistoryConfig {
   double delay_2 = 0.02;  ///< s, a whole number of physics steps, > delay_1.
 };
 
+/// Optional parts of the observation (learning/env/observation.h).
+struct ObservationConfig {
+  /// Append the terrain height scan (135 values, kHeightScanEntry) to the privileged observation,
+  /// P = 46 + 135: the teacher sees the terrain shape, as the paper's does (Sec. II-C). On by
+  /// default for the stairs and rough presets; a policy keeps the setting it was trained with.
+  bool height_scan = false;
+};
+
 struct EnvConfig {
   std::string task = "flat";      ///< preset this config started from.
   int num_envs = 1;               ///< N environments.
@@ -118,6 +126,7 @@ struct EnvConfig {
   TerminationConfig termination;
   RandomizationConfig randomization;
   HistoryConfig history;
+  ObservationConfig observation;
   robots::CamKneeParams cam;  ///< spring and design-space numbers.
   robots::CamDesignBounds design_bounds;
   terrains::CurriculumParams curriculum;  ///< tiles; `curriculum.columns` by preset.

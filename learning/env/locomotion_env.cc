@@ -140,7 +140,7 @@ LocomotionEnv::LocomotionEnv(const EnvConfig& config, const engine::Model& model
   if (episode_steps_ < 1) episode_steps_ = 1;
   spec_.num_envs = config_.num_envs;
   spec_.obs_dim = kObsDim;
-  spec_.privileged_dim = kPrivilegedDim;
+  spec_.privileged_dim = PrivilegedDim(config_.observation.height_scan);
   spec_.action_dim = kActionDim;
   for (const char* name : kMetricNames) spec_.metric_names.emplace_back(name);
   slots_.reserve(static_cast<std::size_t>(config_.num_envs));
@@ -280,6 +280,9 @@ void LocomotionEnv::WriteRows(int env, float* obs, float* privileged) const {
   in.joint_target_hist = {slot.data.q_target, s.target_prev1};
   WriteObservation(slot.model, slot.data, in, obs);
   WritePrivileged(slot.model, nominal_, slot.data, s.designs, privileged);
+  if (config_.observation.height_scan) {
+    WriteHeightScan(curriculum_.world(), slot.data, privileged);
+  }
 }
 
 void LocomotionEnv::WriteObservations(nn::Matrix* obs, nn::Matrix* privileged) const {
@@ -446,8 +449,8 @@ void LocomotionEnv::Step(const nn::Matrix& actions, ppo::VecEnvOutput* out) {
                                 std::to_string(config_.num_envs) + " x 16");
   }
   if (out->obs.rows() != config_.num_envs || out->obs.cols() != kObsDim ||
-      out->privileged.rows() != config_.num_envs || out->privileged.cols() != kPrivilegedDim ||
-      out->rewards.size() != config_.num_envs ||
+      out->privileged.rows() != config_.num_envs ||
+      out->privileged.cols() != spec_.privileged_dim || out->rewards.size() != config_.num_envs ||
       static_cast<int>(out->dones.size()) != config_.num_envs ||
       static_cast<int>(out->time_outs.size()) != config_.num_envs) {
     out->Resize(spec_);

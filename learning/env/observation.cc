@@ -1,5 +1,6 @@
 #include "learning/env/observation.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
@@ -23,6 +24,7 @@ constexpr bool Contiguous(const std::array<LayoutEntry, N>& layout, int total) {
 static_assert(Contiguous(kObservationLayout, kObsDim));
 static_assert(Contiguous(kPrivilegedLayout, kPrivilegedDim));
 static_assert(Contiguous(kActionLayout, kActionDim));
+static_assert(kHeightScanEntry.offset == kPrivilegedDim && kHeightScanEntry.size == kHeightScanDim);
 
 // Writes raw[0..size) of entry e: out[offset + i] = scale * (raw_i - shift).
 class Writer {
@@ -97,6 +99,24 @@ void WritePrivileged(const engine::Model& model, const engine::Model& nominal,
   w.Put(Priv(4), 6, designs[0].phi0);
   for (int b = 0; b < engine::kNumBodies; ++b) {
     w.Put(Priv(5), b, model.inertia[b].mass / nominal.inertia[b].mass);
+  }
+}
+
+void WriteHeightScan(const terrains::Heightfield& terrain, const engine::Data& data, float* out) {
+  Writer w(out);
+  const engine::Mat3 R_WB = engine::BaseRotation(data.q);
+  // Heading: the base x axis projected on the ground plane (a vertical x axis leaves yaw 0).
+  const double yaw = std::atan2(R_WB(1, 0), R_WB(0, 0));
+  const double c = std::cos(yaw), s = std::sin(yaw);
+  const double x_B = data.q[0], y_B = data.q[1], z_B = data.q[2];
+  for (int i = 0; i < kHeightScanNx; ++i) {
+    const double x = kHeightScanX0 + i * kHeightScanSpacing;
+    for (int j = 0; j < kHeightScanNy; ++j) {
+      const double y = kHeightScanY0 + j * kHeightScanSpacing;
+      const double depth = z_B - terrain.Height(x_B + c * x - s * y, y_B + s * x + c * y);
+      w.Put(kHeightScanEntry, i * kHeightScanNy + j,
+            std::clamp(depth, kHeightScanMin, kHeightScanMax));
+    }
   }
 }
 

@@ -18,6 +18,11 @@
 //   joint_vel_hist (24)     at t-d1, t-d2
 //   joint_target_hist (24)  q*_t, q*_{t-1} - q_stand (rad)
 //   ftg_base_frequency (1)  f0 (Hz)
+//
+// With `observation.height_scan` (config.h) the privileged observation has a seventh block,
+// height_scan (135) at offset 46, so P = 181: the terrain around the robot on a 15 x 9 grid in the
+// base's heading frame (kHeightScanEntry below). The paper's teacher observes "terrain shape" as
+// privileged information (Sec. II-C); without it a blind teacher cannot tell a stone from a pit.
 #pragma once
 
 #include <array>
@@ -25,6 +30,7 @@
 #include "engine/data.h"
 #include "engine/model.h"
 #include "robots/cam_knee.h"
+#include "terrains/heightfield.h"
 
 namespace springbok::env {
 
@@ -74,6 +80,30 @@ inline constexpr std::array<LayoutEntry, 2> kActionLayout = {{
 }};
 // clang-format on
 
+// The height scan: points p_ij = p_B + R_z(yaw_B) (x_i, y_j), x_i = kHeightScanX0 + i s for
+// i < kHeightScanNx (-0.5 .. 0.9 m, biased forward), y_j = kHeightScanY0 + j s for j <
+// kHeightScanNy
+// (-0.4 .. 0.4 m), s = kHeightScanSpacing; stored x-major (index i * kHeightScanNy + j). Each raw
+// value is z_B - h(p_ij), the depth of the ground below the base, clamped to
+// [kHeightScanMin, kHeightScanMax] (a 1 m pit reads as the maximum).
+inline constexpr int kHeightScanNx = 15;
+inline constexpr int kHeightScanNy = 9;
+inline constexpr double kHeightScanX0 = -0.5;      // m
+inline constexpr double kHeightScanY0 = -0.4;      // m
+inline constexpr double kHeightScanSpacing = 0.1;  // m
+inline constexpr double kHeightScanMin = -0.5;     // m
+inline constexpr double kHeightScanMax = 1.5;      // m
+inline constexpr int kHeightScanDim = kHeightScanNx * kHeightScanNy;
+inline constexpr LayoutEntry kHeightScanEntry = {
+    "height_scan",  kPrivilegedDim,
+    kHeightScanDim, 1.0f,
+    0.5f,           "z_B - h at 15 x 9 points in the heading frame, clamped to [-0.5, 1.5] (m)"};
+
+/// Size of the privileged observation with or without the height scan (46 or 181).
+constexpr int PrivilegedDim(bool height_scan) {
+  return kPrivilegedDim + (height_scan ? kHeightScanDim : 0);
+}
+
 /// The entry of `layout` with that name; throws std::out_of_range if there is none.
 template <std::size_t N>
 const LayoutEntry& FindEntry(const std::array<LayoutEntry, N>& layout, const char* name);
@@ -98,6 +128,10 @@ void WriteObservation(const engine::Model& model, const engine::Data& data,
 void WritePrivileged(const engine::Model& model, const engine::Model& nominal,
                      const engine::Data& data, const std::array<robots::CamDesign, 4>& designs,
                      float* out);
+
+/// Writes the height-scan block of the privileged row `out` (out[46..181)) for the base pose in
+/// `data` over `terrain`.
+void WriteHeightScan(const terrains::Heightfield& terrain, const engine::Data& data, float* out);
 
 // ---- implementation of the template ------------------------------------------------------------
 const LayoutEntry& FindEntryImpl(const LayoutEntry* entries, std::size_t n, const char* name);

@@ -1,5 +1,6 @@
 #include "learning/ppo/actor_critic.h"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <stdexcept>
@@ -73,6 +74,40 @@ ActorCritic MakeActorCritic(const ActorCriticConfig& config, std::uint64_t seed)
   ac.obs_normalizer.Reset(O);
   ac.privileged_normalizer.Reset(P);
   return ac;
+}
+
+ActorCritic WidenPrivileged(const ActorCritic& from, int privileged_dim) {
+  const int P0 = from.config.privileged_dim, O = from.config.obs_dim;
+  if (privileged_dim < P0) {
+    throw std::invalid_argument("WidenPrivileged: privileged_dim " +
+                                std::to_string(privileged_dim) + " is smaller than the policy's " +
+                                std::to_string(P0));
+  }
+  ActorCriticConfig config = from.config;
+  config.privileged_dim = privileged_dim;
+  ActorCritic to = MakeActorCritic(config, 0);
+  // Copies MLP `src` into `dst`, whose first layer has the same outputs and `in_copied` of its
+  // inputs in common (the leading rows of W, which is in x out, row major); the other rows are 0.
+  const auto copy_mlp = [](const nn::MlpShape& src, const float* a, const nn::MlpShape& dst,
+                           float* b, int in_copied) {
+    const nn::DenseShape l0_src = src.Layer(0), l0_dst = dst.Layer(0);
+    nn::MatrixMap W(b, l0_dst.in, l0_dst.out);
+    W.setZero();
+    W.topRows(in_copied) = nn::ConstMatrixMap(a, l0_src.in, l0_src.out).topRows(in_copied);
+    std::copy(a + l0_src.in * l0_src.out, a + src.NumParams(), b + l0_dst.in * l0_dst.out);
+  };
+  copy_mlp(from.encoder, from.encoder_theta(), to.encoder, to.theta.data() + to.encoder_offset, P0);
+  to.theta.segment(to.actor_offset, to.actor.NumParams()) =
+      from.theta.segment(from.actor_offset, from.actor.NumParams());
+  copy_mlp(from.critic, from.critic_theta(), to.critic, to.theta.data() + to.critic_offset, O + P0);
+  to.theta.segment(to.log_std_offset, config.action_dim) = from.log_std();
+  to.obs_normalizer = from.obs_normalizer;
+  to.privileged_normalizer.Reset(privileged_dim);
+  to.privileged_normalizer.mean.head(P0) = from.privileged_normalizer.mean;
+  to.privileged_normalizer.var.head(P0) = from.privileged_normalizer.var;
+  to.privileged_normalizer.count = from.privileged_normalizer.count;
+  to.privileged_normalizer.eps = from.privileged_normalizer.eps;
+  return to;
 }
 
 const nn::Matrix& ActorForward(const ActorCritic& ac, const nn::ConstMatrixRef& obs,

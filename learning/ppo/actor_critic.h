@@ -58,6 +58,14 @@ struct ActorCritic {
 /// log(init_noise_std)), normalisers at zero mean and unit variance. Validates the config.
 ActorCritic MakeActorCritic(const ActorCriticConfig& config, std::uint64_t seed);
 
+/// `from` with a wider privileged observation of `privileged_dim` >= from's features, the new ones
+/// appended (e.g. the height scan after the 46 base features): their rows of the encoder's and the
+/// critic's first weight matrices are zero and their normaliser statistics mean 0, variance 1 (at
+/// the old sample count), so the result's actions and values equal `from`'s whatever the new
+/// features hold; everything else is copied. Fine-tuning then learns to use them. Throws
+/// std::invalid_argument if privileged_dim is smaller.
+ActorCritic WidenPrivileged(const ActorCritic& from, int privileged_dim);
+
 /// Buffers of one forward/backward pass at a fixed batch size.
 struct ActorCriticWorkspace {
   nn::MlpWorkspace encoder, actor, critic;

@@ -99,5 +99,46 @@ TEST(ActorCriticTest, ValidateNamesKeyAndValue) {
   EXPECT_THROW(MakeActorCritic(c, 1), std::invalid_argument);
 }
 
+// Widening 4 -> 7 privileged features: whatever the new features hold, actions and values are the
+// narrow policy's on the first four, and the new features' encoder weights get a gradient (they
+// can learn).
+TEST(ActorCriticTest, WidenPrivilegedKeepsTheOutputsAndLearnsTheNewFeatures) {
+  std::mt19937_64 rng(6);
+  ActorCritic narrow = MakeActorCritic(SmallConfig(), 7);
+  const int B = 20;
+  const nn::Matrix obs = RandomMatrix(B, 3, &rng), priv = RandomMatrix(B, 7, &rng);
+  narrow.obs_normalizer.Update(2.0f * obs);
+  narrow.privileged_normalizer.Update(3.0f * priv.leftCols(4).array() - 1.0f);
+  const ActorCritic wide = WidenPrivileged(narrow, 7);
+  ASSERT_EQ(wide.config.privileged_dim, 7);
+  EXPECT_EQ(wide.encoder.widths.front(), 7);
+  EXPECT_EQ(wide.critic.widths.front(), 3 + 7);
+  EXPECT_EQ(wide.privileged_normalizer.count, narrow.privileged_normalizer.count);
+  EXPECT_EQ(wide.privileged_normalizer.mean.tail(3), Eigen::VectorXd::Zero(3));
+  EXPECT_EQ(wide.privileged_normalizer.var.tail(3), Eigen::VectorXd::Ones(3));
+  EXPECT_EQ(wide.log_std(), narrow.log_std());
+
+  ActorCriticWorkspace ws_n, ws_w;
+  const nn::Matrix mu_n = DeterministicAction(narrow, obs, priv.leftCols(4), &ws_n);
+  const nn::Matrix mu_w = DeterministicAction(wide, obs, priv, &ws_w);
+  EXPECT_LT((mu_w - mu_n).cwiseAbs().maxCoeff(), 1e-6f);
+  const nn::Matrix v_n = CriticForward(narrow, obs, priv.leftCols(4), &ws_n);
+  const nn::Matrix v_w = CriticForward(wide, obs, priv, &ws_w);
+  EXPECT_LT((v_w - v_n).cwiseAbs().maxCoeff(), 1e-6f);
+
+  // Gradient of sum(mu) + sum(V) on the new rows of the encoder's and critic's first layers.
+  ActorForward(wide, obs, priv, &ws_w);
+  CriticForward(wide, obs, priv, &ws_w);
+  nn::Vector grad = nn::Vector::Zero(wide.num_params);
+  const nn::Matrix ones_mu = nn::Matrix::Ones(B, 2), ones_v = nn::Matrix::Ones(B, 1);
+  ActorCriticBackward(wide, priv, ones_mu, ones_v, &ws_w, &grad);
+  const nn::ConstMatrixMap dW_enc(grad.data() + wide.encoder_offset, 7, 6);
+  const nn::ConstMatrixMap dW_critic(grad.data() + wide.critic_offset, 10, 6);
+  EXPECT_GT(dW_enc.bottomRows(3).cwiseAbs().maxCoeff(), 1e-4f);
+  EXPECT_GT(dW_critic.bottomRows(3).cwiseAbs().maxCoeff(), 1e-4f);
+
+  EXPECT_THROW(WidenPrivileged(narrow, 3), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace springbok::ppo

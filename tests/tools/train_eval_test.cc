@@ -182,6 +182,30 @@ TEST(EvalCommandTest, RejectsBadDesignsPoliciesAndCommands) {
 // --terrain-row and --terrain put every episode on one curriculum row of one terrain type (the
 // per-episode terrain_row column shows it); a row outside the curriculum or an unknown type is a
 // clear error.
+// A flat policy (46 privileged features) starts a rough run, whose preset adds the height scan:
+// the run widens it to 181 (the equivalence of the widened policy is actor_critic_test's).
+TEST(TrainCommandTest, FlatPolicyInitialisesAHeightScanRun) {
+  const std::string dir = TempDir("widen");
+  TrainOptions flat;
+  flat.config_file = TinyConfig(dir);
+  flat.quiet = true;
+  flat.eval_episodes = 0;
+  flat.iterations = 1;
+  flat.out = dir + "/flat";
+  ASSERT_EQ(RunTrain(flat), 0);
+  ASSERT_EQ(ppo::LoadPolicy(flat.out + "/policy.bin").policy.config.privileged_dim, 46);
+  TrainOptions rough = flat;
+  rough.task = "rough";
+  rough.init = flat.out + "/policy.bin";
+  rough.out = dir + "/rough";
+  ::testing::internal::CaptureStdout();
+  ASSERT_EQ(RunTrain(rough), 0);
+  const std::string printed = ::testing::internal::GetCapturedStdout();
+  EXPECT_NE(printed.find("privileged observation widened from 46 to 181"), std::string::npos)
+      << printed;
+  EXPECT_EQ(ppo::LoadPolicy(rough.out + "/policy.bin").policy.config.privileged_dim, 181);
+}
+
 TEST(EvalCommandTest, TerrainRowAndTypeSelectTheTiles) {
   EvalOptions e;
   e.policy = SPRINGBOK_FLAT_TEACHER;

@@ -372,6 +372,30 @@ TEST(LocomotionEnvTest, PushesCommandsAndTiles) {
   EXPECT_NEAR(out.privileged(0, w.offset), w.scale * f_B.x(), 1e-4);
 }
 
+// The stairs and rough presets give the teacher the height scan; each row's scan is of its own
+// robot: the point under the base (x 0, y 0 of the grid) reads z_B - h(x_B, y_B). Flat does not.
+TEST(LocomotionEnvTest, TerrainPresetsAppendTheHeightScan) {
+  EXPECT_FALSE(TaskConfig("flat").observation.height_scan);
+  EXPECT_TRUE(TaskConfig("stairs").observation.height_scan);
+  EnvConfig c = SmallRough(6, 1);
+  LocomotionEnv env(c);
+  ASSERT_EQ(env.spec().privileged_dim, 181);
+  ppo::VecEnvOutput out;
+  env.Reset(5, &out);
+  ASSERT_EQ(out.privileged.cols(), 181);
+  std::mt19937_64 gen(8);
+  const int centre = kPrivilegedDim + 5 * kHeightScanNy + 4;  // x_5 = 0, y_4 = 0
+  for (int t = 0; t < 25; ++t) {
+    env.Step(RandomActions(c.num_envs, &gen, 0.5), &out);
+    for (int i = 0; i < c.num_envs; ++i) {
+      const engine::Vec3 p = env.data(i).q.head<3>();
+      const double depth = std::clamp(p.z() - env.curriculum().world().Height(p.x(), p.y()),
+                                      kHeightScanMin, kHeightScanMax);
+      ASSERT_NEAR(out.privileged(i, centre), depth - 0.5, 1e-6) << "env " << i << " step " << t;
+    }
+  }
+}
+
 // Each ended episode reports the curriculum row of the tile it was played on.
 TEST(LocomotionEnvTest, EpisodesReportTheirTerrainRow) {
   static_assert(std::string_view(kMetricNames[kTerrainRowMetric]) == "terrain_row");

@@ -2,10 +2,13 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <set>
 #include <string>
+#include <vector>
 
 #include "robots/anymal_c.h"
 
@@ -176,6 +179,68 @@ TEST(ObservationTest, PrivilegedEntriesEqualTheirQuantities) {
   EXPECT_NEAR(AtP(p, "link_mass", 0), Expected("link_mass", 0, 1.05, true), 1e-5);
   EXPECT_NEAR(AtP(p, "link_mass", 5), Expected("link_mass", 5, 0.92, true), 1e-5);
   EXPECT_NEAR(AtP(p, "link_mass", 1), 0.0f, 1e-6);
+}
+
+// The scan against independent arithmetic: a tilted plane h = 0.2 x - 0.1 y + 0.05 (exact under
+// bilinear interpolation) and a base yawed by 30 degrees and pitched by 0.3 rad (the heading must
+// ignore pitch), each point rotated here with an Eigen quaternion of the yaw alone.
+TEST(ObservationTest, HeightScanReadsTheTerrainInTheHeadingFrame) {
+  const int n = 61;
+  const double cell = 0.1;
+  const Eigen::Vector2d origin(-2.0, -1.0);
+  std::vector<double> h(n * n);
+  const auto plane = [](double x, double y) { return 0.2 * x - 0.1 * y + 0.05; };
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) h[j * n + i] = plane(origin.x() + cell * i, origin.y() + cell * j);
+  }
+  const terrains::Heightfield terrain(n, n, cell, origin, h, terrains::Interpolation::kSmooth);
+  const double yaw = 30.0 * std::numbers::pi / 180.0;
+  const Eigen::Quaterniond q_yaw(Eigen::AngleAxisd(yaw, Vec3::UnitZ()));
+  const Eigen::Quaterniond q_WB = q_yaw * Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Vec3::UnitY()));
+  engine::Data data{robots::AnymalC()};
+  data.q = engine::NeutralConfiguration();
+  data.q.head<3>() = Vec3(1.0, 2.0, 0.9);
+  data.q.segment<4>(3) << q_WB.w(), q_WB.x(), q_WB.y(), q_WB.z();
+  std::array<float, PrivilegedDim(true)> p;
+  p.fill(std::numeric_limits<float>::quiet_NaN());
+  WriteHeightScan(terrain, data, p.data());
+  for (int k = 0; k < kPrivilegedDim; ++k) EXPECT_TRUE(std::isnan(p[k])) << "wrote entry " << k;
+  for (int i = 0; i < kHeightScanNx; ++i) {
+    for (int j = 0; j < kHeightScanNy; ++j) {
+      const Vec3 p_W = data.q.head<3>() + q_yaw * Vec3(-0.5 + 0.1 * i, -0.4 + 0.1 * j, 0.0);
+      const double depth = 0.9 - plane(p_W.x(), p_W.y());
+      EXPECT_NEAR(p[kPrivilegedDim + i * kHeightScanNy + j], depth - 0.5, 1e-6)
+          << "point " << i << ", " << j;
+    }
+  }
+}
+
+// A pit 1 m deep ahead of the base and a wall 1 m above it behind: the readings clamp to the
+// documented range, and the flat part reads the base height exactly.
+TEST(ObservationTest, HeightScanClampsPitsAndWalls) {
+  const int n = 41;
+  std::vector<double> h(n * n);
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) {
+      // Vertices half a cell off the scan points, so every point is well inside a cell.
+      const double x = -2.05 + 0.1 * i;
+      h[j * n + i] = x > 0.4 ? -1.0 : (x < -0.3 ? 1.6 : 0.0);
+    }
+  }
+  const terrains::Heightfield terrain(n, n, 0.1, Eigen::Vector2d(-2.05, -2.05), h,
+                                      terrains::Interpolation::kBlocky);
+  engine::Data data{robots::AnymalC()};
+  data.q = engine::NeutralConfiguration();
+  data.q[2] = 0.55;
+  std::array<float, PrivilegedDim(true)> p;
+  WriteHeightScan(terrain, data, p.data());
+  for (int i = 0; i < kHeightScanNx; ++i) {
+    const double x = -0.5 + 0.1 * i;
+    const double expected = x > 0.45 ? kHeightScanMax : (x < -0.25 ? kHeightScanMin : 0.55);
+    for (int j = 0; j < kHeightScanNy; ++j) {
+      EXPECT_NEAR(p[kPrivilegedDim + i * kHeightScanNy + j], expected - 0.5, 1e-6) << "x " << x;
+    }
+  }
 }
 
 }  // namespace
