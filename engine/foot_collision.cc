@@ -253,10 +253,15 @@ void OfferTop(const CellSurface& s, double h, const Vec3& q, Nearest* best) {
   const double reach = std::sqrt(best->dist2);
   const Box box{std::max(q.x() - reach, 0.0), std::min(q.x() + reach, h),
                 std::max(q.y() - reach, 0.0), std::min(q.y() + reach, h)};
-  const double e_max = std::max(std::max(std::abs(patch.Z(box.x0, box.y0) - q.z()),
-                                         std::abs(patch.Z(box.x1, box.y0) - q.z())),
-                                std::max(std::abs(patch.Z(box.x0, box.y1) - q.z()),
-                                         std::abs(patch.Z(box.x1, box.y1) - q.z())));
+  // A bilinear function takes its extremes over a rectangle at the corners: the box's height
+  // range gives a tighter bound than the cell's, and the largest |z - q_z| for the convexity test.
+  const double z00 = patch.Z(box.x0, box.y0), z10 = patch.Z(box.x1, box.y0);
+  const double z01 = patch.Z(box.x0, box.y1), z11 = patch.Z(box.x1, box.y1);
+  const double box_lo = std::min(std::min(z00, z10), std::min(z01, z11));
+  const double box_hi = std::max(std::max(z00, z10), std::max(z01, z11));
+  const double ez_box = OutsideBy(q.z(), box_lo, box_hi);
+  if (ex * ex + ey * ey + ez_box * ez_box >= best->dist2) return;
+  const double e_max = std::max(box_hi - q.z(), q.z() - box_lo);
   double X = 0.0, Y = 0.0;
   if (std::abs(patch.d) * e_max < kConvexityLimit) {
     NewtonNearest(patch, box, q, &X, &Y);
@@ -505,6 +510,12 @@ TerrainProximity NearestTerrainPoint(const Heightfield& terrain, const Vec3& p_W
   // The surface point straight above or below p is a candidate: the nearest is no farther, so
   // it bounds the search. Inside the terrain iff below Height().
   const double vertical = p_W.z() - terrain.Height(p_W.x(), p_W.y());
+  if (terrain.min_height() == terrain.max_height()) {  // level everywhere: it is the nearest
+    out.distance = vertical;
+    out.p_W = p_W - Vec3(0.0, 0.0, vertical);
+    out.n_W = Vec3::UnitZ();
+    return out;
+  }
   const bool inside = vertical < 0.0;
   const double cap = inside ? std::max(max_distance, kDeepSearchCells * h) : max_distance;
   const double radius = std::min(std::abs(vertical), cap);

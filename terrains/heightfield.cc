@@ -199,6 +199,7 @@ double Heightfield::TableMax(int i0, int i1, int j0, int j1) const {
 }
 
 double Heightfield::MaxHeight(double x_min, double y_min, double x_max, double y_max) const {
+  if (min_height_ == max_height_) return max_height_;  // level everywhere (a flat tile)
   if (x_min > x_max) std::swap(x_min, x_max);
   if (y_min > y_max) std::swap(y_min, y_max);
   // Heights outside the grid repeat the edge, so clamping the rectangle loses nothing.

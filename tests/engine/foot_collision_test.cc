@@ -302,6 +302,33 @@ TEST(FootCollisionNearest, RandomRoughFieldMatchesBruteForce) {
   }
 }
 
+// On a level terrain NearestTerrainPoint answers straight away; the general search gives the
+// same distance and point. The second terrain is the first with one vertex 2 m away raised, which
+// turns the general search on without changing anything near the query points.
+TEST(FootCollisionNearest, LevelTerrainShortcutEqualsTheSearch) {
+  for (const Interpolation mode : {Interpolation::kSmooth, Interpolation::kBlocky}) {
+    std::vector<double> h(41 * 41, 0.3);
+    const Heightfield level(41, 41, 0.1, {-2.0, -2.0}, h, mode);
+    h[0] = 1.3;  // vertex (0, 0), at (-2, -2)
+    const Heightfield general(41, 41, 0.1, {-2.0, -2.0}, h, mode);
+    ASSERT_EQ(level.min_height(), level.max_height());
+    ASSERT_NE(general.min_height(), general.max_height());
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<double> uxy(-0.5, 1.5), uz(0.05, 0.55);
+    for (int k = 0; k < 300; ++k) {
+      const Vec3 p(uxy(rng), uxy(rng), uz(rng));  // 0.25 m below to 0.25 m above the ground
+      const TerrainProximity a = NearestTerrainPoint(level, p, 0.04);
+      const TerrainProximity b = NearestTerrainPoint(general, p, 0.04);
+      ASSERT_EQ(a.distance, b.distance) << p.transpose();
+      ASSERT_EQ(a.p_W, b.p_W) << p.transpose();
+      // The search normalises the offset, (1 / |d|) d: (0, 0, 1) to rounding, and exactly here.
+      ASSERT_EQ(a.n_W, Vec3::UnitZ());
+      ASSERT_LT((a.n_W - b.n_W).norm(), 1e-15) << p.transpose();
+      EXPECT_DOUBLE_EQ(a.distance, p.z() - 0.3);
+    }
+  }
+}
+
 TEST(FootCollisionNearest, TwistedSaddleMatchesBruteForce) {
   // One strongly twisted cell (z_XY = -80 /m): beyond ~1 cm from it the squared distance is not
   // convex over the cell.

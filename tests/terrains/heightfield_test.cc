@@ -227,6 +227,21 @@ INSTANTIATE_TEST_SUITE_P(Modes, MaxHeightTest,
                          ::testing::Values(ModeMix::kSmooth, ModeMix::kBlocky, ModeMix::kMixed),
                          MixName);
 
+// A level field (every vertex at one height) answers MaxHeight without the table: the same
+// value as the reference over any rectangle, inside the grid or not, in either mode.
+TEST(HeightfieldTest, MaxHeightOfALevelFieldIsItsHeight) {
+  for (const Interpolation mode : {Interpolation::kSmooth, Interpolation::kBlocky}) {
+    const Heightfield hf(21, 17, 0.1, {-1.0, -0.5}, std::vector<double>(21 * 17, 0.3), mode);
+    SplitMix64 rng(9);
+    for (int k = 0; k < 500; ++k) {
+      const double x0 = rng.Uniform(-3.0, 3.0), y0 = rng.Uniform(-3.0, 3.0);
+      const double x1 = x0 + rng.Uniform(0.0, 2.0), y1 = y0 + rng.Uniform(0.0, 2.0);
+      ASSERT_EQ(hf.MaxHeight(x0, y0, x1, y1), 0.3);
+      ASSERT_EQ(ReferenceMax(hf, x0, y0, x1, y1), 0.3);
+    }
+  }
+}
+
 TEST(HeightfieldTest, MaxHeightIsConservativeWithNonDyadicCells) {
   SplitMix64 rng(3);
   std::vector<double> h(61 * 47);
