@@ -70,7 +70,10 @@ struct ContactSet {
 /// the points moves nothing) and with different targets both cannot stick; Gauss-Seidel then
 /// raises that internal push sweep after sweep until a cone gives way, and cycles. Such a leg is
 /// one leg group (LegGroup): the foot's block, its secondaries and up to kMaxLegGroupCones - 1
-/// body contacts of the leg, solved exactly together by enumerating the cones' modes.
+/// body contacts of the leg, solved exactly together by enumerating the cones' modes. The group
+/// solve costs several contact solves, so a step forms its leg groups only when plain sweeps have
+/// not converged after kLegGroupSweeps (engine/contact_solver.cc): nearly every step converges
+/// in a few sweeps without them.
 struct ConstraintBlock {
   int rows = 3;         // 3 for a contact, 1 for a secondary contact or a joint limit
   int leg = -1;         // leg whose joints the rows touch; -1 if they touch only the base

@@ -783,6 +783,11 @@ Mat3 CrossDelassus(const ConstraintBlock& a, const ConstraintBlock& b) {
 // Puts up to kMaxLegGroupCones - 1 contacts of a leg's thigh and shank shapes (the first ones)
 // into a leg group with the leg's foot, if the foot touches too (ConstraintBlock), and fills the
 // group's Delassus matrix. After GroupFootContacts.
+// Sweeps of plain Gauss-Seidel before a step that has not converged forms its leg groups: nearly
+// every step converges well before (bench: 4-8 sweeps), and the group solve costs several times a
+// contact's, so only the steps that need it pay for it.
+constexpr int kLegGroupSweeps = 50;
+
 void GroupLegContacts(Data* data) {
   ContactSolverWorkspace& ws = data->solver;
   std::array<int, kNumLegs> foot;
@@ -792,11 +797,13 @@ void GroupLegContacts(Data* data) {
     ConstraintBlock& blk = ws.blocks[i];
     blk.group_primary = -1;
     blk.num_group_bodies = 0;
+    if (blk.contact < 0) continue;  // a joint limit
     const int leg = data->contacts.contacts[blk.contact].leg;
     if (leg >= 0 && blk.primary < 0) foot[leg] = i;
   }
   for (int i = 0; i < ws.num_blocks; ++i) {
     ConstraintBlock& blk = ws.blocks[i];
+    if (blk.contact < 0) continue;
     if (blk.leg < 0 || data->contacts.contacts[blk.contact].leg >= 0) continue;
     const int f = foot[blk.leg];
     if (f < 0 || ws.blocks[f].num_group_bodies == kMaxLegGroupCones - 1) continue;
@@ -940,7 +947,12 @@ void BuildConstraints(const Model& model, const VecV& v_free, Data* data) {
   }
 
   GroupFootContacts(data);
-  GroupLegContacts(data);
+  // No leg groups until the sweeps fail to converge (SolveConstraints).
+  for (int i = 0; i < ws.num_blocks; ++i) {
+    ws.blocks[i].group_primary = -1;
+    ws.blocks[i].num_group_bodies = 0;
+  }
+  for (LegGroup& g : ws.leg_groups) g.cones = 0;
 
   // Joint limits: one-sided, active when the free motion would cross the limit this step.
   for (int j = 0; j < kNumJoints && ws.num_blocks < kMaxConstraints; ++j) {
@@ -975,6 +987,7 @@ VecV SolveConstraints(const Model& model, Data* data) {
   ws.residual = 0.0;
   if (ws.num_blocks == 0) return VecV::Zero();
   for (int sweep = 0; sweep < model.options.contact_iterations; ++sweep) {
+    if (sweep == kLegGroupSweeps) GroupLegContacts(data);  // not converged: see LegGroup
     double largest = 0.0;
     for (int i = 0; i < ws.num_blocks; ++i) {
       ConstraintBlock& blk = ws.blocks[i];

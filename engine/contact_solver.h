@@ -27,7 +27,8 @@ void BuildConstraints(const Model& model, const VecV& v_free, Data* data);
 /// friction opposing the slip. A foot with several contacts is one block: its primary's cone and
 /// its secondaries' normal rows solved together exactly (engine/contact.h, ConstraintBlock); so is
 /// a foot with the contacts of its own leg's thigh and shank (a leg group), by enumerating the
-/// cones' modes (off, sticking, sliding).
+/// cones' modes (off, sticking, sliding), once the plain sweeps have failed to converge for a
+/// while (a foot and its shank on one rigid body can make them cycle; engine/contact.h).
 /// Returns the generalised impulse J^T lambda (kNv x 1).
 VecV SolveConstraints(const Model& model, Data* data);
 

@@ -195,16 +195,16 @@ TEST(ContactTest, ShankStopsAtStepWall) {
 // Check 5: 100k steps on each terrain type at difficulty 1 with random PD targets within the
 // joint limits, resampled every 20 ms: no NaN or Inf, penetration below 2 cm, kinetic energy
 // bounded. A robot that falls over (or wanders 3 m away) is put back standing at the centre.
-// Last measured (Release, with leg groups): deepest penetration 1.64-1.93 cm (before them
-// 1.41-1.93 cm: hills, stairs_up and stairs_down now take other trajectories), kinetic energy at
-// most 174 J. On six of the nine terrains the deepest is the same event, a foot at step 28229 on
-// the flat spawn platform before the trajectories part: the robot spends most of its time near the
-// centre, so this check exercises the terrain's features less than its name says. Spawned instead
-// at random clear spots over the tile (+-2.5 m), the same workload reached 2.2 cm (a foot,
-// stairs_down), 2.4 cm (the base box, stepping_stones) and 3.5 cm (the base box yawed against an
-// obstacle's wall, no contact for 8 steps; fixed by the edge-edge axes, engine/body_collision.h);
-// with that fix 1.4-1.8 cm on eight terrains and 2.65 cm on stairs_up (a foot left unsupported when
-// Gauss-Seidel cycles between it and its shank on a stair edge at the 500-sweep cap; that state is
+// Last measured (Release, with leg groups after 50 unconverged sweeps): deepest penetration
+// 1.41-1.93 cm, kinetic energy at most 156 J (as before the leg groups: few steps need them). On
+// six of the nine terrains the deepest is the same event, a foot at step 28229 on the flat spawn
+// platform before the trajectories part: the robot spends most of its time near the centre, so this
+// check exercises the terrain's features less than its name says. Spawned instead at random clear
+// spots over the tile (+-2.5 m), the same workload reached 2.2 cm (a foot, stairs_down), 2.4 cm
+// (the base box, stepping_stones) and 3.5 cm (the base box yawed against an obstacle's wall, no
+// contact for 8 steps; fixed by the edge-edge axes, engine/body_collision.h); with that fix 1.4-1.8
+// cm on eight terrains and 2.65 cm on stairs_up (a foot left unsupported when Gauss-Seidel cycles
+// between it and its shank on a stair edge at the 500-sweep cap; that state is
 // FootUnderACyclingShankContactStaysSupported, fixed by the leg groups), so that stronger check
 // is not on yet (not re-run with the leg groups). With one contact per foot and FCL for the base
 // box this check failed: 2.2-4.4 cm for feet on rough, stairs and obstacles, 7 cm for the base box
