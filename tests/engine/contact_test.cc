@@ -12,7 +12,9 @@
 #include <random>
 #include <vector>
 
+#include "engine/body_collision.h"
 #include "engine/contact_solver.h"
+#include "engine/foot_collision.h"
 #include "engine/kinematics.h"
 #include "engine/step.h"
 #include "robots/anymal_c.h"
@@ -192,72 +194,112 @@ TEST(ContactTest, ShankStopsAtStepWall) {
   EXPECT_LT(d.v[0], 0.5);  // stopped (or bounced back), not passed
 }
 
+// Where a stress run puts a robot back: the terrain's centre, or a random clear spot over the
+// tile (see StressOnEveryTerrain).
+enum class Spawn { kCentre, kSpread };
+
+// The deepest overlap of a placed robot with the terrain (m): feet and body shapes at rest.
+double PlacedOverlap(const Model& model, const terrains::Heightfield& terrain, Data* d) {
+  ForwardKinematics(model, d);
+  ContactSet contacts;
+  contacts.Clear();
+  CollideFeet(model, terrain, *d, &contacts);
+  CollideBodies(model, terrain, *d, &contacts);
+  double depth = 0.0;
+  for (int k = 0; k < contacts.count; ++k) depth = std::max(depth, contacts.contacts[k].depth);
+  return depth;
+}
+
+void StressOnTerrain(const Model& model, terrains::TerrainType type, Spawn spawn) {
+  terrains::GeneratorParams params;
+  params.difficulty = 1.0;
+  params.seed = 3;
+  const terrains::Heightfield terrain = terrains::Generate(type, params);
+  std::mt19937_64 rng(7);
+  // Spread: x, y uniform in +-2.5 m from the centre, redrawn until the standing robot placed
+  // there overlaps the terrain by at most 1 mm (not inside a wall or over a stone's edge).
+  const auto place = [&] {
+    if (spawn == Spawn::kCentre) return StandingRobot(model, terrain);
+    std::uniform_real_distribution<double> u(-2.5, 2.5);
+    for (;;) {
+      Data d = StandingRobot(model, terrain, u(rng), u(rng));
+      if (PlacedOverlap(model, terrain, &d) <= 1e-3) return d;
+    }
+  };
+  const double wander = spawn == Spawn::kCentre ? 3.0 : 3.6;
+  Data d = place();
+  double worst_depth = 0.0, worst_energy = 0.0;
+  int resets = 0, worst_step = -1, worst_body = -1, worst_leg = -1;
+  for (int i = 0; i < 100000; ++i) {
+    if (i % 4 == 0) {
+      for (int j = 0; j < kNumJoints; ++j) {
+        const double lo = std::max(model.q_lower[j], model.q_stand[j] - 1.0);
+        const double hi = std::min(model.q_upper[j], model.q_stand[j] + 1.0);
+        d.q_target[j] = std::uniform_real_distribution<double>(lo, hi)(rng);
+      }
+    }
+    Step(model, terrain, &d);
+    ASSERT_TRUE(d.q.allFinite() && d.v.allFinite())
+        << terrains::TerrainTypeName(type) << " step " << i;
+    for (int k = 0; k < d.contacts.count; ++k) {
+      const Contact& c = d.contacts.contacts[k];
+      if (c.depth <= worst_depth) continue;
+      worst_depth = c.depth;
+      worst_step = i;
+      worst_body = c.body;
+      worst_leg = c.leg;
+    }
+    worst_energy = std::max(worst_energy, testing::KineticEnergy(model, &d));
+    const bool fallen = d.q[2] - terrain.Height(d.q[0], d.q[1]) < 0.15 ||
+                        BaseRotation(d.q)(2, 2) < 0.0 ||
+                        (d.q.head<2>() - Centre(terrain)).norm() > wander;
+    if (fallen || i % 2000 == 1999) {
+      const VecJ targets = d.q_target;
+      d = place();
+      d.q_target = targets;
+      ++resets;
+    }
+  }
+  // Where the deepest one was: a foot (leg >= 0) or a body shape (leg -1) of body `body`.
+  std::printf(
+      "stress %-6s %-16s: deepest penetration %.4f m (step %d, body %d, leg %d), largest kinetic "
+      "energy %.1f J, %d resets\n",
+      spawn == Spawn::kCentre ? "centre" : "spread",
+      std::string(terrains::TerrainTypeName(type)).c_str(), worst_depth, worst_step, worst_body,
+      worst_leg, worst_energy, resets);
+  EXPECT_LT(worst_depth, 0.02) << terrains::TerrainTypeName(type);
+  EXPECT_LT(worst_energy, 2000.0) << terrains::TerrainTypeName(type);
+}
+
 // Check 5: 100k steps on each terrain type at difficulty 1 with random PD targets within the
 // joint limits, resampled every 20 ms: no NaN or Inf, penetration below 2 cm, kinetic energy
 // bounded. A robot that falls over (or wanders 3 m away) is put back standing at the centre.
-// Last measured (Release, with leg groups after 50 unconverged sweeps): deepest penetration
-// 1.41-1.93 cm, kinetic energy at most 156 J (as before the leg groups: few steps need them). On
+// Last measured (Release): deepest penetration 1.41-1.93 cm, kinetic energy at most 156 J. On
 // six of the nine terrains the deepest is the same event, a foot at step 28229 on the flat spawn
-// platform before the trajectories part: the robot spends most of its time near the centre, so this
-// check exercises the terrain's features less than its name says. Spawned instead at random clear
-// spots over the tile (+-2.5 m), the same workload reached 2.2 cm (a foot, stairs_down), 2.4 cm
-// (the base box, stepping_stones) and 3.5 cm (the base box yawed against an obstacle's wall, no
-// contact for 8 steps; fixed by the edge-edge axes, engine/body_collision.h); with that fix 1.4-1.8
-// cm on eight terrains and 2.65 cm on stairs_up (a foot left unsupported when Gauss-Seidel cycles
-// between it and its shank on a stair edge at the 500-sweep cap; that state is
-// FootUnderACyclingShankContactStaysSupported, fixed by the leg groups), so that stronger check
-// is not on yet (not re-run with the leg groups). With one contact per foot and FCL for the base
-// box this check failed: 2.2-4.4 cm for feet on rough, stairs and obstacles, 7 cm for the base box
-// between stepping stones.
+// platform before the trajectories part: the robot spends most of its time near the centre, so
+// this workload exercises the terrain's features less than its name says; the next test spreads it
+// over the tile.
 TEST(ContactTest, StressOnEveryTerrain) {
   const Model model = robots::AnymalC();
   for (terrains::TerrainType type : terrains::kAllTerrainTypes) {
-    terrains::GeneratorParams params;
-    params.difficulty = 1.0;
-    params.seed = 3;
-    const terrains::Heightfield terrain = terrains::Generate(type, params);
-    std::mt19937_64 rng(7);
-    Data d = StandingRobot(model, terrain);
-    double worst_depth = 0.0, worst_energy = 0.0;
-    int resets = 0, worst_step = -1, worst_body = -1, worst_leg = -1;
-    for (int i = 0; i < 100000; ++i) {
-      if (i % 4 == 0) {
-        for (int j = 0; j < kNumJoints; ++j) {
-          const double lo = std::max(model.q_lower[j], model.q_stand[j] - 1.0);
-          const double hi = std::min(model.q_upper[j], model.q_stand[j] + 1.0);
-          d.q_target[j] = std::uniform_real_distribution<double>(lo, hi)(rng);
-        }
-      }
-      Step(model, terrain, &d);
-      ASSERT_TRUE(d.q.allFinite() && d.v.allFinite())
-          << terrains::TerrainTypeName(type) << " step " << i;
-      for (int k = 0; k < d.contacts.count; ++k) {
-        const Contact& c = d.contacts.contacts[k];
-        if (c.depth <= worst_depth) continue;
-        worst_depth = c.depth;
-        worst_step = i;
-        worst_body = c.body;
-        worst_leg = c.leg;
-      }
-      worst_energy = std::max(worst_energy, testing::KineticEnergy(model, &d));
-      const bool fallen = d.q[2] - terrain.Height(d.q[0], d.q[1]) < 0.15 ||
-                          BaseRotation(d.q)(2, 2) < 0.0 ||
-                          (d.q.head<2>() - Centre(terrain)).norm() > 3.0;
-      if (fallen || i % 2000 == 1999) {
-        const VecJ targets = d.q_target;
-        d = StandingRobot(model, terrain);
-        d.q_target = targets;
-        ++resets;
-      }
-    }
-    // Where the deepest one was: a foot (leg >= 0) or a body shape (leg -1) of body `body`.
-    std::printf(
-        "stress %-16s: deepest penetration %.4f m (step %d, body %d, leg %d), largest kinetic "
-        "energy %.1f J, %d resets\n",
-        std::string(terrains::TerrainTypeName(type)).c_str(), worst_depth, worst_step, worst_body,
-        worst_leg, worst_energy, resets);
-    EXPECT_LT(worst_depth, 0.02) << terrains::TerrainTypeName(type);
-    EXPECT_LT(worst_energy, 2000.0) << terrains::TerrainTypeName(type);
+    StressOnTerrain(model, type, Spawn::kCentre);
+  }
+}
+
+// Check 5 again with the robot put back at random clear spots over the tile (+-2.5 m from the
+// centre, at most 1 mm of overlap when placed, 3.6 m wander limit), so that it falls on the
+// stairs, stones and obstacles themselves. Last measured (Release): deepest penetration
+// 1.37-1.86 cm, kinetic energy at most 316 J. The holes it found: 3.5 cm with the base box yawed
+// against an obstacle's wall (no contact for 8 steps; fixed by the edge-edge axes,
+// engine/body_collision.h); without the leg groups (engine/contact.h) 2.3 cm on stairs_up, 3.3 cm
+// on stairs_down and 15.7 cm on obstacles, feet and shanks left unsupported when Gauss-Seidel
+// cycles between a foot and its shank at the 500-sweep cap. With one contact per foot and FCL for
+// the base box the centre workload failed: 2.2-4.4 cm for feet on rough, stairs and obstacles,
+// 7 cm for the base box between stepping stones.
+TEST(ContactTest, StressOnEveryTerrainSpawnedAllOverTheTile) {
+  const Model model = robots::AnymalC();
+  for (terrains::TerrainType type : terrains::kAllTerrainTypes) {
+    StressOnTerrain(model, type, Spawn::kSpread);
   }
 }
 
@@ -303,15 +345,25 @@ TEST(ContactTest, FootUnderACyclingShankContactStaysSupported) {
   for (int k = 0; k < 19; ++k) d.q[k] = q[k];
   for (int k = 0; k < 18; ++k) d.v[k] = v[k];
   for (int k = 0; k < 12; ++k) d.q_target[k] = targets[k];
+  const Data start = d;
   int converged = 0;
-  for (int step = 0; step < 5; ++step) {
-    Step(model, terrain, &d);
-    std::printf("step %d: %d sweeps, residual %.3g N s, deepest %.4f m\n", step,
-                d.solver.iterations, d.solver.residual, MaxPenetration(d));
-    EXPECT_LT(MaxPenetration(d), 2e-3) << "step " << step;
-    if (d.solver.residual <= model.options.contact_tolerance) ++converged;
+  {
+    const testing::AllocationScope scope;  // the leg-group solve allocates nothing either
+    for (int step = 0; step < 5; ++step) {
+      Step(model, terrain, &d);
+      std::printf("step %d: %d sweeps, residual %.3g N s, deepest %.4f m\n", step,
+                  d.solver.iterations, d.solver.residual, MaxPenetration(d));
+      EXPECT_LT(MaxPenetration(d), 2e-3) << "step " << step;
+      if (d.solver.residual <= model.options.contact_tolerance) ++converged;
+    }
+    EXPECT_EQ(scope.Count(), 0);
   }
   EXPECT_GE(converged, 3);
+  // Deterministic through the leg groups: the same five steps again give the same bits.
+  Data again = start;
+  for (int step = 0; step < 5; ++step) Step(model, terrain, &again);
+  EXPECT_EQ(again.q, d.q);
+  EXPECT_EQ(again.v, d.v);
 }
 
 // A foot touching several terrain features (valleys of rough ground, stair corners) is solved as
