@@ -780,14 +780,15 @@ Mat3 CrossDelassus(const ConstraintBlock& a, const ConstraintBlock& b) {
   return G;
 }
 
-// Puts up to kMaxLegGroupCones - 1 contacts of a leg's thigh and shank shapes (the first ones)
-// into a leg group with the leg's foot, if the foot touches too (ConstraintBlock), and fills the
-// group's Delassus matrix. After GroupFootContacts.
 // Sweeps of plain Gauss-Seidel before a step that has not converged forms its leg groups: nearly
 // every step converges well before (bench: 4-8 sweeps), and the group solve costs several times a
-// contact's, so only the steps that need it pay for it.
+// contact's, so only the steps that need it pay for it. (With model.options.contact_iterations at
+// or below this, no step forms them.)
 constexpr int kLegGroupSweeps = 50;
 
+// Puts up to kMaxLegGroupCones - 1 contacts of a leg's thigh and shank shapes (the first ones)
+// into a leg group with the leg's foot, if the foot touches too (ConstraintBlock), and fills the
+// group's Delassus matrix. After GroupFootContacts; joint-limit blocks are never grouped.
 void GroupLegContacts(Data* data) {
   ContactSolverWorkspace& ws = data->solver;
   std::array<int, kNumLegs> foot;

@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "design/objective.h"
+#include "learning/env/observation.h"
 #include "learning/ppo/policy_file.h"
 #include "robots/anymal_c.h"
 #include "robots/cam_knee.h"
@@ -86,6 +87,9 @@ env::EnvConfig EvaluationTask(const ppo::LoadedPolicy& loaded, const EvalOptions
       c.design_bounds = trained.design_bounds;
     }
   }
+  // The policy's own input size says whether it observes the height scan (a policy saved before
+  // the scan existed has no such key in its metadata, and its task's preset may now turn it on).
+  c.observation.height_scan = loaded.policy.config.privileged_dim > env::kPrivilegedDim;
   if (!o.config_file.empty()) c = env::LoadEnvConfig(o.config_file, c);
   if (o.episode_length > 0.0) c.termination.episode_length_s = o.episode_length;
   if (!o.terrain.empty()) {

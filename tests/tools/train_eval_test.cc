@@ -183,7 +183,8 @@ TEST(EvalCommandTest, RejectsBadDesignsPoliciesAndCommands) {
 // per-episode terrain_row column shows it); a row outside the curriculum or an unknown type is a
 // clear error.
 // A flat policy (46 privileged features) starts a rough run, whose preset adds the height scan:
-// the run widens it to 181 (the equivalence of the widened policy is actor_critic_test's).
+// the run widens it to 181 (the equivalence of the widened policy is actor_critic_test's), and
+// eval keeps the scan for that policy on a task without it.
 TEST(TrainCommandTest, FlatPolicyInitialisesAHeightScanRun) {
   const std::string dir = TempDir("widen");
   TrainOptions flat;
@@ -204,6 +205,30 @@ TEST(TrainCommandTest, FlatPolicyInitialisesAHeightScanRun) {
   EXPECT_NE(printed.find("privileged observation widened from 46 to 181"), std::string::npos)
       << printed;
   EXPECT_EQ(ppo::LoadPolicy(rough.out + "/policy.bin").policy.config.privileged_dim, 181);
+  // Evaluated on the flat task (whose preset has no scan), the policy's input decides: it runs.
+  EvalOptions e;
+  e.policy = rough.out + "/policy.bin";
+  e.task = "flat";
+  e.designs = {"baseline"};
+  e.episodes = 2;
+  e.episode_length = 0.1;
+  e.out = dir + "/eval_flat";
+  EXPECT_EQ(RunEval(e), 0);
+  // A rough policy saved before the scan existed (46 inputs, no observation key in its training
+  // configuration, whose rough preset now has the scan) still evaluates on its own task.
+  ppo::LoadedPolicy old = ppo::LoadPolicy(flat.out + "/policy.bin");
+  std::string metadata;
+  std::istringstream lines(old.metadata);
+  for (std::string line; std::getline(lines, line);) {
+    if (line.rfind("observation.", 0) == 0) continue;
+    metadata += (line.rfind("task:", 0) == 0 ? std::string("task: rough") : line) + "\n";
+  }
+  ASSERT_NE(metadata.find("task: rough"), std::string::npos);
+  ppo::SavePolicy(old.policy, dir + "/old_rough.bin", metadata);
+  e.policy = dir + "/old_rough.bin";
+  e.task = "";
+  e.out = dir + "/eval_old";
+  EXPECT_EQ(RunEval(e), 0);
 }
 
 TEST(EvalCommandTest, TerrainRowAndTypeSelectTheTiles) {
