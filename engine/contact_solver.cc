@@ -73,27 +73,45 @@ struct SlideEval {
   bool valid = false;
 };
 
-SlideEval EvaluateSlide(const Mat3& G, const Vec3& c0, double target, double mu,
-                        const Eigen::Vector2d& u) {
-  SlideEval out;
-  const Eigen::Vector2d u_perp(-u.y(), u.x());
-  const Eigen::Vector2d g_nt(G(0, 1), G(0, 2));
-  const Eigen::Vector2d g_tn(G(1, 0), G(2, 0));
-  const Eigen::Matrix2d G_tt = G.bottomRightCorner<2, 2>();
-  const double g = G(0, 0) - mu * g_nt.dot(u);
-  if (!(g > 0.0)) return out;
-  out.lambda_n = (target - c0.x()) / g;
-  const double dg = -mu * g_nt.dot(u_perp);
-  const double dlambda_n = -out.lambda_n * dg / g;
-  const Eigen::Vector2d push = g_tn - mu * G_tt * u;
-  const Eigen::Vector2d s = c0.tail<2>() + out.lambda_n * push;
-  const Eigen::Vector2d ds = dlambda_n * push - mu * out.lambda_n * (G_tt * u_perp);
-  out.f = u_perp.dot(s);
-  out.df = -u.dot(s) + u_perp.dot(ds);
-  out.along = u.dot(s);
-  out.valid = out.lambda_n >= 0.0;
-  return out;
-}
+// One contact's sliding problem, its terms taken out of G and c0 once per solve.
+class SlideProblem {
+ public:
+  SlideProblem(const Mat3& G, const Vec3& c0, double target, double mu)
+      : g_nn_(G(0, 0)),
+        rhs_(target - c0.x()),
+        mu_(mu),
+        g_nt_(G(0, 1), G(0, 2)),
+        g_tn_(G(1, 0), G(2, 0)),
+        c_t_(c0.tail<2>()),
+        G_tt_(G.bottomRightCorner<2, 2>()) {}
+
+  SlideEval Evaluate(const Eigen::Vector2d& u) const {
+    SlideEval out;
+    const Eigen::Vector2d u_perp(-u.y(), u.x());
+    const double g = g_nn_ - mu_ * g_nt_.dot(u);
+    if (!(g > 0.0)) return out;
+    const double inv_g = 1.0 / g;
+    out.lambda_n = rhs_ * inv_g;
+    const double dg = -mu_ * g_nt_.dot(u_perp);
+    const double dlambda_n = -out.lambda_n * dg * inv_g;
+    const Eigen::Vector2d push = g_tn_ - mu_ * (G_tt_ * u);
+    const Eigen::Vector2d s = c_t_ + out.lambda_n * push;
+    const Eigen::Vector2d ds = dlambda_n * push - (mu_ * out.lambda_n) * (G_tt_ * u_perp);
+    out.along = u.dot(s);
+    out.f = u_perp.dot(s);
+    out.df = -out.along + u_perp.dot(ds);
+    out.valid = out.lambda_n >= 0.0;
+    return out;
+  }
+
+  // The slip of a frictionless push lambda_n = ln0.
+  Eigen::Vector2d FrictionlessSlip(double ln0) const { return c_t_ + ln0 * g_tn_; }
+
+ private:
+  double g_nn_, rhs_, mu_;
+  Eigen::Vector2d g_nt_, g_tn_, c_t_;
+  Eigen::Matrix2d G_tt_;
+};
 
 Vec3 SlidingImpulse(double lambda_n, double mu, const Eigen::Vector2d& u) {
   return Vec3(lambda_n, -mu * lambda_n * u.x(), -mu * lambda_n * u.y());
@@ -101,63 +119,72 @@ Vec3 SlidingImpulse(double lambda_n, double mu, const Eigen::Vector2d& u) {
 
 Eigen::Vector2d UnitAt(double theta) { return {std::cos(theta), std::sin(theta)}; }
 
+// Newton's method on the misalignment from the unit slip direction *u, turning it by atan(step)
+// per iteration (no trigonometry). On success *u is the root (|step| below 1e-10 there) with the
+// slip along it, and *e its evaluation; false if it leaves the valid region, reaches the
+// anti-parallel root (s . u < 0) or does not settle in 20 iterations.
+bool NewtonSlide(const SlideProblem& problem, Eigen::Vector2d* u, SlideEval* e) {
+  for (int it = 0; it < 20; ++it) {
+    *e = problem.Evaluate(*u);
+    if (!e->valid || e->df == 0.0) return false;
+    const double step = std::clamp(-e->f / e->df, -0.5, 0.5);
+    if (std::abs(step) < 1e-10) return e->along >= 0.0;
+    *u = (*u + step * Eigen::Vector2d(-u->y(), u->x())).normalized();
+  }
+  return false;
+}
+
 // The sliding impulse *lambda of one contact (on its cone's edge, the friction against the
 // slip) with Delassus block G given c0, its velocity without its own impulse, and ln0 =
 // (target - c0_n) / G_nn, the push without friction. Newton from the last sweep's slip direction
-// (was_sliding) or from the slip of a frictionless push, turning u by atan(step) per iteration
-// (no trigonometry); then, if Newton does not settle, a bracketed bisection over the circle.
+// (was_sliding), then from the slip of a frictionless push and from its opposite; if none
+// settles on a consistent root, a bracketed bisection over the circle.
 // Returns false, leaving the block's slip warm start as it was, if no consistent slip exists
 // (degenerate G).
 bool SolveSliding(const Mat3& G, const Vec3& c0, double ln0, bool was_sliding, ConstraintBlock* blk,
                   Vec3* lambda) {
-  const double target = blk->target, mu = blk->mu;
-  Eigen::Vector2d u = blk->slip_direction;
-  if (!was_sliding) {
-    const Eigen::Vector2d s0 = c0.tail<2>() + ln0 * Eigen::Vector2d(G(1, 0), G(2, 0));
-    const double norm = s0.norm();
-    u = norm > 0.0 ? Eigen::Vector2d(s0 / norm) : Eigen::Vector2d::UnitX();
+  const double mu = blk->mu;
+  const SlideProblem problem(G, c0, blk->target, mu);
+  const auto accept = [&](const Eigen::Vector2d& u, const SlideEval& e) {
+    blk->sliding = true;
+    blk->slip_direction = u;
+    *lambda = SlidingImpulse(e.lambda_n, mu, u);
+    return true;
+  };
+  SlideEval e;
+  if (was_sliding) {
+    Eigen::Vector2d u = blk->slip_direction;
+    if (NewtonSlide(problem, &u, &e)) return accept(u, e);
   }
-  for (int it = 0; it < 20; ++it) {
-    const SlideEval e = EvaluateSlide(G, c0, target, mu, u);
-    if (!e.valid || e.df == 0.0) break;
-    const double step = std::clamp(-e.f / e.df, -0.5, 0.5);
-    u = (u + step * Eigen::Vector2d(-u.y(), u.x())).normalized();
-    if (std::abs(step) < 1e-10) {
-      const SlideEval done = EvaluateSlide(G, c0, target, mu, u);
-      if (!done.valid || done.along < 0.0) break;
-      blk->sliding = true;
-      blk->slip_direction = u;
-      *lambda = SlidingImpulse(done.lambda_n, mu, u);
-      return true;
-    }
+  const Eigen::Vector2d s0 = problem.FrictionlessSlip(ln0);
+  const double norm = s0.norm();
+  const Eigen::Vector2d u0 = norm > 0.0 ? Eigen::Vector2d(s0 / norm) : Eigen::Vector2d::UnitX();
+  for (const Eigen::Vector2d& start : {u0, Eigen::Vector2d(-u0)}) {
+    Eigen::Vector2d u = start;
+    if (NewtonSlide(problem, &u, &e)) return accept(u, e);
   }
   // A coarse grid first; a finer one if it brackets no consistent root (two roots close
   // together, e.g. a fast slide with strong normal-tangent coupling, give no sign change).
   for (const int grid : {32, 512}) {
     double prev_theta = -std::numbers::pi;
-    SlideEval prev = EvaluateSlide(G, c0, target, mu, UnitAt(prev_theta));
+    SlideEval prev = problem.Evaluate(UnitAt(prev_theta));
     for (int k = 1; k <= grid; ++k) {
       const double th = -std::numbers::pi + 2.0 * std::numbers::pi * k / grid;
-      const SlideEval cur = EvaluateSlide(G, c0, target, mu, UnitAt(th));
+      const SlideEval cur = problem.Evaluate(UnitAt(th));
       if (cur.valid && prev.valid && (cur.f > 0.0) != (prev.f > 0.0)) {
         double lo = prev_theta, hi = th;
         const bool lo_positive = prev.f > 0.0;
         for (int it = 0; it < 60; ++it) {
           const double mid = 0.5 * (lo + hi);
-          if ((EvaluateSlide(G, c0, target, mu, UnitAt(mid)).f > 0.0) == lo_positive) {
+          if ((problem.Evaluate(UnitAt(mid)).f > 0.0) == lo_positive) {
             lo = mid;
           } else {
             hi = mid;
           }
         }
-        const double root = 0.5 * (lo + hi);
-        const SlideEval e = EvaluateSlide(G, c0, target, mu, UnitAt(root));
-        if (e.valid && e.along >= 0.0) {
-          blk->sliding = true;
-          blk->slip_direction = UnitAt(root);
-          *lambda = SlidingImpulse(e.lambda_n, mu, UnitAt(root));
-          return true;
-        }
+        const Eigen::Vector2d root = UnitAt(0.5 * (lo + hi));
+        e = problem.Evaluate(root);
+        if (e.valid && e.along >= 0.0) return accept(root, e);
       }
       prev_theta = th;
       prev = cur;
@@ -865,6 +892,14 @@ Vec3 SolveNormalRows(const Mat3& G, const Vec3& c0, const Vec3& t, int k) {
     }
     const Eigen::LLT<Mat3> llt(A);
     if (llt.info() != Eigen::Success) continue;
+    // A (nearly) singular set, e.g. a foot's rows on opposite walls of a slot: its solution would
+    // be two huge pushes cancelling to rounding error.
+    bool conditioned = true;
+    for (int u = 0; u < n && conditioned; ++u) {
+      const double pivot = llt.matrixLLT()(u, u);
+      conditioned = pivot * pivot > 1e-12 * A(u, u);
+    }
+    if (!conditioned) continue;
     const Vec3 x = llt.solve(r);
     Vec3 lambda = Vec3::Zero();
     bool consistent = true;
@@ -1080,17 +1115,23 @@ VecV PositionCorrection(const Model& model, const Data& data) {
   const double slop = model.options.penetration_slop;
   const double dt = model.options.dt;
   // Normal rows only: a small Gauss-Seidel on the scalar Delassus entries with the same
-  // structure, lambda_p >= 0, target normal pseudo-velocity recovery * (depth - slop) / dt.
+  // structure, lambda_p >= 0, target normal pseudo-velocity recovery * (depth - slop) / dt. A
+  // contact within the slop may not be pushed deeper (target 0); a gap may close by what the new
+  // velocity c_n leaves of it (target depth / dt - c_n <= 0), so that a foot pushed out of one
+  // wall of a narrow slot may move towards the other.
   std::array<double, kMaxConstraints> target;
   bool any = false;
   for (int i = 0; i < ws.num_blocks; ++i) {
     const ConstraintBlock& blk = ws.blocks[i];
     target[i] = 0.0;
     if (blk.contact < 0) continue;
-    const double excess = data.contacts.contacts[blk.contact].depth - slop;
+    const double depth = data.contacts.contacts[blk.contact].depth;
+    const double excess = depth - slop;
     if (excess > 0.0) {
       target[i] = model.options.penetration_recovery * excess / dt;
       any = true;
+    } else if (depth < 0.0) {
+      target[i] = std::min(0.0, depth / dt - NormalVelocity(ws, blk));
     }
   }
   if (!any) return VecV::Zero();

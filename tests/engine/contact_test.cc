@@ -12,10 +12,13 @@
 #include <random>
 #include <vector>
 
+#include "engine/arrow_factor.h"
 #include "engine/body_collision.h"
 #include "engine/contact_solver.h"
+#include "engine/crba.h"
 #include "engine/foot_collision.h"
 #include "engine/kinematics.h"
+#include "engine/rnea.h"
 #include "engine/step.h"
 #include "robots/anymal_c.h"
 #include "robots/standing.h"
@@ -289,9 +292,11 @@ TEST(ContactTest, StressOnEveryTerrain) {
 // Check 5 again with the robot put back at random clear spots over the tile (+-2.5 m from the
 // centre, at most 1 mm of overlap when placed, 3.6 m wander limit), so that it falls on the
 // stairs, stones and obstacles themselves. Last measured (Release): deepest penetration
-// 1.37-1.86 cm, kinetic energy at most 316 J. The holes it found: 3.5 cm with the base box yawed
+// 1.33-1.86 cm, kinetic energy at most 326 J. The holes it found: 3.5 cm with the base box yawed
 // against an obstacle's wall (no contact for 8 steps; fixed by the edge-edge axes,
-// engine/body_collision.h); without the leg groups (engine/contact.h) 2.3 cm on stairs_up, 3.3 cm
+// engine/body_collision.h); 3.9-4.7 cm for a foot in a 10 cm slot beside a stone, thrown into
+// one wall by the position correction's singular solve with the other wall
+// (PositionCorrectionPushesAFootOutOfOneWallOfASlot); without the leg groups (engine/contact.h) 2.3 cm on stairs_up, 3.3 cm
 // on stairs_down and 15.7 cm on obstacles, feet and shanks left unsupported when Gauss-Seidel
 // cycles between a foot and its shank at the 500-sweep cap. With one contact per foot and FCL for
 // the base box the centre workload failed: 2.2-4.4 cm for feet on rough, stairs and obstacles,
@@ -557,6 +562,44 @@ TEST(ContactTest, ExternalForceAcceleratesCentreOfMass) {
 }
 
 // Joint limits hold: a joint driven past its limit stops there.
+// A foot in a slot 10 cm wide (a pit beside a stepping stone) overlapping one wall by 6.4 mm,
+// the other wall 4.6 cm away and within its speed-widened detection margin: the two normal rows
+// are opposite (the matrix of their pair is singular). Position correction pushes the foot out of
+// the first wall at the recovery rate; the gap on the other side may close, by no more than it
+// is. (Held to zero approach, no push fits both rows and the singular pair's solve gave two huge
+// cancelling pushes: a foot was thrown 3 cm into the wall in one step.)
+TEST(ContactTest, PositionCorrectionPushesAFootOutOfOneWallOfASlot) {
+  Model model = robots::AnymalC();
+  model.options.gravity.setZero();
+  Data d = StandingRobot(model, Flat());
+  d.q[2] += 1.0;  // in the air: only the contacts set below
+  ForwardKinematics(model, &d);
+  BiasForces(model, &d);
+  MassMatrix(model, &d);
+  ASSERT_TRUE(FactorMassMatrix(d.M, VecJ::Zero(), &d.factor));
+  const Vec3 c = d.p_WF[0];
+  const double r = model.foot_radius, depth = 0.0064, gap = 0.0464;
+  const int shank = kJointsPerLeg;  // leg 0's last body carries the foot
+  d.contacts.Clear();
+  d.contacts.Add({shank, 0, -1, c - r * Vec3::UnitX(), Vec3::UnitX(), depth});
+  d.contacts.Add({shank, 0, -1, c + r * Vec3::UnitX(), -Vec3::UnitX(), -gap});
+  BuildConstraints(model, d.v, &d);
+  ASSERT_EQ(d.solver.blocks[0].num_secondaries, 1);
+  SolveConstraints(model, &d);
+  const VecV v_pos = SolveMassMatrix(d.factor, PositionCorrection(model, d));
+  Eigen::Matrix<double, 3, 6> Jb;
+  Mat3 Jl;
+  PointJacobian(model, d, shank, c, &Jb, &Jl);
+  const Vec3 v_foot = Jb * v_pos.head<6>() + Jl * v_pos.segment<3>(6);
+  const double dt = model.options.dt;
+  const double recovery =
+      model.options.penetration_recovery * (depth - model.options.penetration_slop) / dt;
+  std::printf("foot in a slot: pseudo-velocity along the wall normal %.6f m/s (target %.6f)\n",
+              v_foot.x(), recovery);
+  EXPECT_NEAR(v_foot.x(), recovery, 1e-9);
+  EXPECT_LT(v_foot.x() * dt, gap);
+}
+
 TEST(ContactTest, JointLimitsHold) {
   Model model = robots::AnymalC();
   model.options.gravity.setZero();
