@@ -276,20 +276,26 @@ void EmitContacts(const CollisionShape& shape, int shape_index, const BoxCandida
       num_chosen = 1;
     }
   }
-  while (num_chosen < std::min(n, kMaxContactsPerShape)) {
-    int best = -1;
-    double best_area = 0.0, best_dist2 = 0.0;
-    for (int k = 0; k < n; ++k) {
-      if (is_chosen(k)) continue;
-      const double area = area_with(k), dist2 = min_dist2(k);
-      if (best < 0 || area > best_area + kAreaTie ||
-          (area > best_area - kAreaTie && dist2 > best_dist2)) {
-        best = k;
-        best_area = area;
-        best_dist2 = dist2;
+  // The polygon from the overlapping candidates first, then from all: a box face resting across
+  // stone edges has its overlapping points along the edges and gaps of centimetres beyond them,
+  // and by area alone the gaps won (the box sank 2 cm at the edge's far end, unsupported).
+  for (const bool overlapping_only : {true, false}) {
+    while (num_chosen < std::min(n, kMaxContactsPerShape)) {
+      int best = -1;
+      double best_area = 0.0, best_dist2 = 0.0;
+      for (int k = 0; k < n; ++k) {
+        if (is_chosen(k) || (overlapping_only && !(cands[k].depth >= 0.0))) continue;
+        const double area = area_with(k), dist2 = min_dist2(k);
+        if (best < 0 || area > best_area + kAreaTie ||
+            (area > best_area - kAreaTie && dist2 > best_dist2)) {
+          best = k;
+          best_area = area;
+          best_dist2 = dist2;
+        }
       }
+      if (best < 0) break;
+      chosen[num_chosen++] = best;
     }
-    chosen[num_chosen++] = best;
   }
   while (num_chosen < kMaxContactsPerShape + kMaxExtraBoxContacts) {
     int best = -1;
@@ -515,9 +521,11 @@ constexpr double kRefineTolerance = 1e-9;
 constexpr double kExposedAxial = 1e-4;
 // Contact points closer than this along the segment merge, the deeper kept (m).
 constexpr double kCapsuleMergeLength = 0.02;
+constexpr double kCapsuleMergeCos = 0.9;  // ... and whose normals are within about 25 degrees
 // Local minima of one capsule kept (the shallowest dropped beyond), and contact candidates.
 constexpr int kMaxCapsuleMinima = 16;
-constexpr int kMaxCapsulePoints = kMaxCapsuleMinima + 2;
+// Each candidate's sphere may add the other terrain features within reach (CollideCapsule).
+constexpr int kMaxCapsulePoints = (kMaxCapsuleMinima + 2) * kMaxFeatureContacts;
 // The segment is culled against terrain.MaxHeight in chunks of this many sample intervals. One
 // interval per chunk: the tightest cull, which skips most samples of a shank whose lower end is
 // near the ground (measured on rough terrain under random PD targets: 14% fewer ns per step than
@@ -664,7 +672,7 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
   // is the point of the cross-section circle at t deepest along -n, at its depth below the
   // tangent plane at p(t)'s nearest terrain point (exact on a plane); an end's is kept only while
   // n points into the capsule (n . (centre - point) > 0: the capsule lies nearly level there).
-  const auto add_sample = [&](const CapsuleSample& m) {
+  const auto add_candidate = [&](const CapsuleSample& m) {
     const Vec3 p_t = seg.a + m.t * seg.ab;
     const double n_axial = m.n_W.dot(axis);
     const bool exposed = m.t == 0.0   ? n_axial >= 0.0
@@ -678,6 +686,19 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
     if (!(rim > 0.0)) return;
     if ((m.t == 0.0 || m.t == 1.0) && r * rim + (0.5 - m.t) * m.dg <= 0.0) return;
     add_point({m.t, -m.g - r * (1.0 - rim), p_t - (r / rim) * (m.n_W - n_axial * axis), m.n_W});
+  };
+  // Each sample's nearest feature, and the other features its sphere reaches (two top edges
+  // meeting at a step's inner corner, both within the radius): a contact each, as the feet get,
+  // so that the capsule cannot slide off the nearest edge into the other.
+  const auto add_sample = [&](const CapsuleSample& m) {
+    add_candidate(m);
+    if (!(m.g > -r)) return;  // the axis inside the terrain: its one shortest way out
+    std::array<TerrainProximity, kMaxFeatureContacts> features;
+    const int count = NearestTerrainFeatures(terrain, seg.a + m.t * seg.ab, r + margin, &features);
+    for (int f = 0; f < count; ++f) {
+      if (features[f].n_W.dot(m.n_W) >= kCapsuleMergeCos) continue;  // the sample's own
+      add_candidate({m.t, features[f].distance - r, features[f].n_W.dot(seg.ab), features[f].n_W});
+    }
   };
 
   // Scan, chunk by chunk of kChunkIntervals sample intervals: a chunk whose swept spheres' AABB
@@ -723,7 +744,9 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
     for (int k = 0; k < num_points; ++k) {
       bool near_chosen = false;
       for (int c = 0; c < num_chosen && !near_chosen; ++c) {
-        near_chosen = std::abs(points[k].t - points[chosen[c]].t) * length < kCapsuleMergeLength;
+        const CapsulePoint& other = points[chosen[c]];
+        near_chosen = std::abs(points[k].t - other.t) * length < kCapsuleMergeLength &&
+                      points[k].n_W.dot(other.n_W) >= kCapsuleMergeCos;
       }
       if (!near_chosen && (best < 0 || points[k].depth > points[best].depth)) best = k;
     }

@@ -813,6 +813,15 @@ Mat3 CrossDelassus(const ConstraintBlock& a, const ConstraintBlock& b) {
 // or below this, no step forms them.)
 constexpr int kLegGroupSweeps = 50;
 
+// Dissolves every leg group: each block is solved alone or with its foot's secondaries.
+void ClearLegGroups(ContactSolverWorkspace* ws) {
+  for (LegGroup& g : ws->leg_groups) g.cones = 0;
+  for (int i = 0; i < ws->num_blocks; ++i) {
+    ws->blocks[i].group_primary = -1;
+    ws->blocks[i].num_group_bodies = 0;
+  }
+}
+
 // Puts up to kMaxLegGroupCones - 1 contacts of a leg's thigh and shank shapes (the first ones)
 // into a leg group with the leg's foot, if the foot touches too (ConstraintBlock), and fills the
 // group's Delassus matrix. After GroupFootContacts; joint-limit blocks are never grouped.
@@ -820,11 +829,9 @@ void GroupLegContacts(Data* data) {
   ContactSolverWorkspace& ws = data->solver;
   std::array<int, kNumLegs> foot;
   foot.fill(-1);
-  for (LegGroup& g : ws.leg_groups) g.cones = 0;
+  ClearLegGroups(&ws);
   for (int i = 0; i < ws.num_blocks; ++i) {
-    ConstraintBlock& blk = ws.blocks[i];
-    blk.group_primary = -1;
-    blk.num_group_bodies = 0;
+    const ConstraintBlock& blk = ws.blocks[i];
     if (blk.contact < 0) continue;  // a joint limit
     const int leg = data->contacts.contacts[blk.contact].leg;
     if (leg >= 0 && blk.primary < 0) foot[leg] = i;
@@ -983,12 +990,6 @@ void BuildConstraints(const Model& model, const VecV& v_free, Data* data) {
   }
 
   GroupFootContacts(data);
-  // No leg groups until the sweeps fail to converge (SolveConstraints).
-  for (int i = 0; i < ws.num_blocks; ++i) {
-    ws.blocks[i].group_primary = -1;
-    ws.blocks[i].num_group_bodies = 0;
-  }
-  for (LegGroup& g : ws.leg_groups) g.cones = 0;
 
   // Joint limits: one-sided, active when the free motion would cross the limit this step.
   for (int j = 0; j < kNumJoints && ws.num_blocks < kMaxConstraints; ++j) {
@@ -1004,6 +1005,8 @@ void BuildConstraints(const Model& model, const VecV& v_free, Data* data) {
     blk.joint = j;
     blk.leg = LegOfJoint(j);
     blk.mu = 0.0;
+    blk.primary = -1;  // the slot may have held a foot's secondary or primary last step
+    blk.num_secondaries = 0;
     const double gap = sign * ((lower ? model.q_lower[j] : model.q_upper[j]) - q);  // <= 0 inside
     blk.target = gap <= 0.0 ? gap / dt : model.options.penetration_recovery * gap / dt;
     blk.Jb.setZero();
@@ -1012,6 +1015,10 @@ void BuildConstraints(const Model& model, const VecV& v_free, Data* data) {
     FinishBlock(data->factor, v_free, &blk);
     blk.lambda.setZero();
   }
+
+  // No leg groups until the sweeps fail to converge (SolveConstraints); this also clears what
+  // the joint-limit blocks' slots held.
+  ClearLegGroups(&ws);
 
   // Seed the accumulated velocities with the warm-start impulses.
   for (int i = 0; i < ws.num_blocks; ++i) Accumulate(ws.blocks[i], ws.blocks[i].lambda, &ws);

@@ -284,6 +284,80 @@ TEST(BodyCollisionTest, BoxPitchedOnATreadEdgeIsPushedOutThroughItsBackFace) {
   EXPECT_NEAR(y_hi, cy + half.y(), kTol);
 }
 
+// A capsule's pose from its segment's end points a and b (its axis z from a to b).
+Transform CapsulePose(const Vec3& a, const Vec3& b) {
+  const Vec3 z = (b - a).normalized();
+  const Vec3 x = z.cross(std::abs(z.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitY()).normalized();
+  Mat3 R;
+  R << x, z.cross(x), z;
+  return Pose(R, 0.5 * (a + b));
+}
+
+// A shank capsule (ANYmal C's, r = 1.8 cm) over the convex corner of a step in the pyramid of
+// stairs_down (seed 3, difficulty 1), the pose traced in the stress test: its segment has two
+// local minima 1-2 cm apart, one on the step's edge along y (normal about (0.8, 0, 0.6)), one on
+// its edge along x (about (0, -0.93, 0.37)). Both are contacts: with points within 2 cm along the
+// segment merged whatever their normals, only the second was kept, the shank slid off the first
+// edge into the corner and sank 3.2 cm (axis inside the step, its normal flipping each step).
+TEST(BodyCollisionTest, CapsuleOverAStepCornerGetsBothEdges) {
+  terrains::GeneratorParams params;
+  params.difficulty = 1.0;
+  params.seed = 3;
+  const Heightfield stairs = terrains::Generate(terrains::TerrainType::kStairsDown, params);
+  const Vec3 a(2.474092612, 5.561578989, -1.465418015), b(2.323207908, 5.630206056, -1.291854966);
+  const Model model = ModelWith({Capsule(0.018, 0.5 * (b - a).norm(), Transform::Identity())});
+  const ContactSet cs = Collide(model, stairs, CapsulePose(a, b));
+  bool along_y_edge = false, along_x_edge = false;
+  for (int k = 0; k < cs.count; ++k) {
+    const Contact& c = cs.contacts[k];
+    std::printf("capsule over a step corner: contact n (%.3f, %.3f, %.3f) depth %.4f\n", c.n_W.x(),
+                c.n_W.y(), c.n_W.z(), c.depth);
+    along_y_edge = along_y_edge || (c.n_W.x() > 0.5 && c.n_W.z() > 0.3 && c.depth > 0.0);
+    along_x_edge = along_x_edge || (c.n_W.y() < -0.5 && c.n_W.z() > 0.3 && c.depth > 0.0);
+  }
+  EXPECT_TRUE(along_y_edge);
+  EXPECT_TRUE(along_x_edge);
+}
+
+// The base box rolled ~16 degrees lying across the top edges (y = 0.3) of three stepping stones,
+// [-0.6, -0.3], [0, 0.3] and [0.6, 0.9] in x (blocky, 1 m pits), the pose traced in the stress
+// test on stepping stones: the edges poke 1-1.3 cm into its bottom face along their whole length
+// under it, from x = -0.39 to 0.66, and its far side is clear of the stones. The contacts must
+// support both ends of that line. In the traced step (falling at 1.1 m/s, rolling at 6.4 rad/s)
+// the speculative margin, 5.6 cm, also took in points of the stones' vertical corner edges at its
+// boundary, and chosen by area alone those gaps won: the far end was left unsupported and sank
+// 2 cm within two steps. Which boundary points count depends on rounding, so this test holds the
+// property at the traced pose with the plain margin; the spread stress test caught the failure.
+TEST(BodyCollisionTest, BoxAcrossStoneEdgesIsSupportedAtBothEnds) {
+  const Heightfield stones = Grid(
+      41, 0.1,
+      [](double x, double y) {
+        const double e = 1e-9;
+        const bool in_x = (x >= -0.6 - e && x < -0.3 - e) || (x >= -e && x < 0.3 - e) ||
+                          (x >= 0.6 - e && x < 0.9 - e);
+        return in_x && y >= -e && y < 0.3 - e ? 0.0 : -1.0;
+      },
+      Interpolation::kBlocky);
+  const Model anymal = robots::AnymalC();
+  const CollisionShape base_box = anymal.collision_shapes[0];
+  ASSERT_EQ(base_box.type, CollisionShape::Type::kBox);
+  const Model model = ModelWith({base_box});
+  const Mat3 R =
+      Eigen::Quaterniond(0.98990, -0.14154, -0.00256, -0.00767).normalized().toRotationMatrix();
+  const ContactSet cs = Collide(model, stones, Pose(R, Vec3(0.13598, 0.35600, 0.06514)));
+  double near_end = 0.0, far_end = 0.0;  // deepest contact at either end of the overlap
+  for (int k = 0; k < cs.count; ++k) {
+    const Contact& c = cs.contacts[k];
+    EXPECT_GE(c.n_W.z(), -1e-9);
+    if (c.p_W.x() < -0.3) near_end = std::max(near_end, c.depth);
+    if (c.p_W.x() > 0.55) far_end = std::max(far_end, c.depth);
+  }
+  std::printf("box across stone edges: deepest contact %.4f m at the near end, %.4f m at the far\n",
+              near_end, far_end);
+  EXPECT_GT(near_end, 0.01);
+  EXPECT_GT(far_end, 0.005);
+}
+
 // The base box (ANYmal C's) rolled ~48 degrees and yawed ~19 degrees against a 0.2368 m block
 // over [0, 0.2] x [0, 0.2] (blocky, the ground 0.3 m lower, out of reach): its upper edge crosses
 // the block's wall y = 0 at an angle, 0.3-1.4 cm inside (the pose traced in the stress test on

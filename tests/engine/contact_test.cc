@@ -292,15 +292,19 @@ TEST(ContactTest, StressOnEveryTerrain) {
 // Check 5 again with the robot put back at random clear spots over the tile (+-2.5 m from the
 // centre, at most 1 mm of overlap when placed, 3.6 m wander limit), so that it falls on the
 // stairs, stones and obstacles themselves. Last measured (Release): deepest penetration
-// 1.33-1.86 cm, kinetic energy at most 326 J. The holes it found: 3.5 cm with the base box yawed
+// 1.33-1.89 cm, kinetic energy at most 326 J. The holes it found: 3.5 cm with the base box yawed
 // against an obstacle's wall (no contact for 8 steps; fixed by the edge-edge axes,
 // engine/body_collision.h); 3.9-4.7 cm for a foot in a 10 cm slot beside a stone, thrown into
 // one wall by the position correction's singular solve with the other wall
-// (PositionCorrectionPushesAFootOutOfOneWallOfASlot); without the leg groups (engine/contact.h) 2.3 cm on stairs_up, 3.3 cm
-// on stairs_down and 15.7 cm on obstacles, feet and shanks left unsupported when Gauss-Seidel
-// cycles between a foot and its shank at the 500-sweep cap. With one contact per foot and FCL for
-// the base box the centre workload failed: 2.2-4.4 cm for feet on rough, stairs and obstacles,
-// 7 cm for the base box between stepping stones.
+// (PositionCorrectionPushesAFootOutOfOneWallOfASlot); 3.2 cm for a shank over a step's inner
+// corner, given only the nearer of the two edges within its radius
+// (BodyCollisionTest.CapsuleOverAStepCornerGetsBothEdges); 2.1 cm for the base box across three
+// stones' edges, whose far end the contact reduction left unsupported
+// (BodyCollisionTest.BoxAcrossStoneEdgesIsSupportedAtBothEnds); without the leg groups
+// (engine/contact.h) 2.3 cm on stairs_up, 3.3 cm on stairs_down and 15.7 cm on obstacles, feet and
+// shanks left unsupported when Gauss-Seidel cycles between a foot and its shank at the 500-sweep
+// cap. With one contact per foot and FCL for the base box the centre workload failed: 2.2-4.4 cm
+// for feet on rough, stairs and obstacles, 7 cm for the base box between stepping stones.
 TEST(ContactTest, StressOnEveryTerrainSpawnedAllOverTheTile) {
   const Model model = robots::AnymalC();
   for (terrains::TerrainType type : terrains::kAllTerrainTypes) {
@@ -598,6 +602,29 @@ TEST(ContactTest, PositionCorrectionPushesAFootOutOfOneWallOfASlot) {
               v_foot.x(), recovery);
   EXPECT_NEAR(v_foot.x(), recovery, 1e-9);
   EXPECT_LT(v_foot.x() * dt, gap);
+}
+
+// Joint-limit blocks follow the contact blocks, in slots that held other blocks the step before:
+// nothing of a contact's grouping (a foot's secondary, a foot group's or leg group's primary) may
+// carry over. A slot left marked as a secondary was skipped by the sweeps, so the limit did not
+// hold in that step.
+TEST(ContactTest, JointLimitBlockInheritsNoGroupingFromItsSlot) {
+  Model model = robots::AnymalC();
+  model.options.gravity.setZero();
+  for (int stale = 0; stale < 3; ++stale) {
+    Data d(model);
+    ConstraintBlock& slot = d.solver.blocks[0];  // as a grouped step leaves it
+    if (stale == 0) slot.primary = 1;
+    if (stale == 1) slot.group_primary = 1;
+    if (stale == 2) slot.num_group_bodies = 1;
+    d.q[7] = model.q_upper[0] - 1e-3;  // LF_HAA just inside its upper limit, moving out fast
+    d.v[6] = 5.0;
+    d.q_target = d.q.tail<kNumJoints>();
+    Step(model, &d);
+    EXPECT_EQ(d.solver.num_blocks, 1) << stale;
+    EXPECT_LE(d.q[7], model.q_upper[0] + 1e-9) << stale;
+    EXPECT_LT(d.joint_limit_torque[0], 0.0) << stale;
+  }
 }
 
 TEST(ContactTest, JointLimitsHold) {
