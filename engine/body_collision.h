@@ -27,8 +27,12 @@
 //      lying on flat ground rests on both ends; or a kink with the axis inside the terrain) the
 //      point of the cross-section circle at t deepest along -n, at its depth below the tangent
 //      plane at p(t)'s nearest terrain point.
+//      The sphere at each such t also gets a candidate for every other terrain feature within
+//      r + margin of p(t) (NearestTerrainFeatures, as the feet), with that feature's normal: a
+//      shank over a step's inner corner touches both top edges there.
 //   4. Contacts: the deepest first, skipping any within 2 cm along the segment of one already
-//      taken, at most kMaxContactsPerShape; n_W = n, depth = -g for sphere points. Exact on any
+//      taken with a normal within about 25 degrees of its own, at most kMaxContactsPerShape;
+//      n_W = n, depth = -g for sphere points. Exact on any
 //      cell layout (a capsule across a valley or over cell edges gets the true depth at each
 //      minimum). About 10-20 distance queries, 5-8 us, per touching capsule; never allocates.
 //
@@ -59,7 +63,9 @@
 //      candidate, the box edge's closest point to the segment, depth = the overlap.
 //   3. Reduction: candidates closer than 1 mm with similar normals merge (deepest kept); then at
 //      most kMaxContactsPerShape chosen for a large support polygon (deepest, farthest, largest
-//      triangle, largest quadrilateral), so a resting box gets its corners, plus up to 4 more,
+//      triangle, largest quadrilateral), from the overlapping candidates first and then from the
+//      rest (a box face across stone edges overlaps along a line, and gaps beyond it would span a
+//      larger polygon), so a resting box gets its corners, plus up to 4 more,
 //      deepest first, whose normals differ from all chosen (a box against a wall and a top).
 // Never allocates.
 //
