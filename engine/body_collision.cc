@@ -639,8 +639,9 @@ struct CapsulePoint {
 };
 
 // Appends the capsule's contacts: every local minimum of g along the segment with g < margin,
-// and the ends (so a capsule lying on flat ground rests on both), at most kMaxContactsPerShape,
-// the deepest first, points within kCapsuleMergeLength along the segment merged.
+// and the ends (so a capsule lying on flat ground rests on both), each with the other terrain
+// features its sphere reaches, at most kMaxContactsPerShape, the deepest first, points within
+// kCapsuleMergeLength along the segment with similar normals (kCapsuleMergeCos) merged.
 void CollideCapsule(const CollisionShape& shape, int shape_index, const Transform& X_WS,
                     double margin, const terrains::Heightfield& terrain, ContactSet* contacts) {
   const double r = shape.radius;
