@@ -288,7 +288,7 @@ TEST(EvalCommandTest, TerrainRowAndTypeSelectTheTiles) {
 TEST(TrainCommandTest, ShippedEvaluatesTheShippedTeacher) {
   const std::string dir = TempDir("shipped");
   ASSERT_EQ(ShippedTeacher("flat"), SPRINGBOK_FLAT_TEACHER);
-  EXPECT_EQ(ShippedTeacher("stairs"), "");
+  EXPECT_EQ(ShippedTeacher("payload"), "");  // a task nothing is shipped for
   TrainOptions o;
   o.shipped = true;
   o.eval_episodes = 2;
@@ -299,7 +299,7 @@ TEST(TrainCommandTest, ShippedEvaluatesTheShippedTeacher) {
   EXPECT_NE(printed.find("flat_teacher.bin"), std::string::npos) << printed;
   EXPECT_TRUE(fs::exists(o.out + "/eval_summary.json"));
   EXPECT_FALSE(fs::exists(o.out + "/config.yaml")) << "nothing was trained";
-  o.task = "stairs";
+  o.task = "payload";
   EXPECT_THROW(RunTrain(o), std::invalid_argument);
 }
 
