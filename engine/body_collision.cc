@@ -708,31 +708,40 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
   // sampled) become contact candidates.
   if (!X_WS.p.allFinite() || !axis.allFinite()) return;
   MinimumScan scan{seg, length, margin, false, CapsuleSample{}, {}, 0};
-  CapsuleSample previous;
-  bool have_previous = false;
-  const auto t_at = [&](int k) {
-    return k == intervals ? 1.0 : static_cast<double>(k) / intervals;
-  };
-  for (int c0 = 0; c0 < intervals; c0 += kChunkIntervals) {
-    const int c1 = std::min(intervals, c0 + kChunkIntervals);
-    const Vec3 p0 = seg.a + t_at(c0) * seg.ab, p1 = seg.a + t_at(c1) * seg.ab;
-    const Vec3 lo = p0.cwiseMin(p1).array() - (r + margin);  // xy: grown by the margin
-    const Vec3 hi = p0.cwiseMax(p1).array() + (r + margin);
-    if (std::min(p0.z(), p1.z()) - r > terrain.MaxHeight(lo.x(), lo.y(), hi.x(), hi.y()) + margin) {
-      have_previous = false;
-      scan.descending = false;
-      continue;
-    }
-    for (int k = have_previous ? c0 + 1 : c0; k <= c1; ++k) {
-      const CapsuleSample s = seg.At(t_at(k));
-      if (have_previous) {
-        scan.Interval(previous, s, kMaxSplits);
-      } else {
-        scan.Feed(s);
+  if (terrain.min_height() == terrain.max_height()) {
+    // Level terrain: g(t) is linear, so the scan would find no interior minimum; the ends carry
+    // the contacts.
+    add_sample(seg.At(0.0));
+    add_sample(seg.At(1.0));
+    scan.num_minima = 0;
+  } else {
+    CapsuleSample previous;
+    bool have_previous = false;
+    const auto t_at = [&](int k) {
+      return k == intervals ? 1.0 : static_cast<double>(k) / intervals;
+    };
+    for (int c0 = 0; c0 < intervals; c0 += kChunkIntervals) {
+      const int c1 = std::min(intervals, c0 + kChunkIntervals);
+      const Vec3 p0 = seg.a + t_at(c0) * seg.ab, p1 = seg.a + t_at(c1) * seg.ab;
+      const Vec3 lo = p0.cwiseMin(p1).array() - (r + margin);  // xy: grown by the margin
+      const Vec3 hi = p0.cwiseMax(p1).array() + (r + margin);
+      if (std::min(p0.z(), p1.z()) - r >
+          terrain.MaxHeight(lo.x(), lo.y(), hi.x(), hi.y()) + margin) {
+        have_previous = false;
+        scan.descending = false;
+        continue;
       }
-      if (k == 0 || k == intervals) add_sample(s);  // an end
-      previous = s;
-      have_previous = true;
+      for (int k = have_previous ? c0 + 1 : c0; k <= c1; ++k) {
+        const CapsuleSample s = seg.At(t_at(k));
+        if (have_previous) {
+          scan.Interval(previous, s, kMaxSplits);
+        } else {
+          scan.Feed(s);
+        }
+        if (k == 0 || k == intervals) add_sample(s);  // an end
+        previous = s;
+        have_previous = true;
+      }
     }
   }
   for (int k = 0; k < scan.num_minima; ++k) add_sample(scan.minima[k]);

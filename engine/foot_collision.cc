@@ -421,7 +421,11 @@ void OfferWall(const Feature& f, double h, double perp, double qt, const Vec3& q
 struct NearestSink {
   double h;
   Nearest best;
-  void Top(const Feature& f, const Vec3& q) { OfferTop(f.top, h, q, &best); }
+  int first_i = 0, first_j = 0;  // the cell offered before the visit (skipped in it)
+  void Top(const Feature& f, const Vec3& q) {
+    if (f.i == first_i && f.j == first_j) return;
+    OfferTop(f.top, h, q, &best);
+  }
   void Wall(const Feature& f, double perp, double qt, const Vec3& q) {
     OfferWall(f, h, perp, qt, q, &best);
   }
@@ -523,7 +527,14 @@ TerrainProximity NearestTerrainPoint(const Heightfield& terrain, const Vec3& p_W
   // beat both are skipped (the vertical point is kept when none does). Every cell whose
   // footprint comes within `radius` of p is visited, and the walls between them.
   NearestSink sink{h, Nearest{radius * radius, Vec3(0.0, 0.0, vertical)}};
-  VisitFeatures(terrain, WindowAround(terrain, p_W, radius), &sink);
+  const Window w = WindowAround(terrain, p_W, radius);
+  // The top of the cell under p first: it usually holds the nearest point, and the tighter bound
+  // lets the other cells be skipped by their lower bounds.
+  sink.first_i = static_cast<int>(std::floor(w.qx / h));
+  sink.first_j = static_cast<int>(std::floor(w.qy / h));
+  OfferTop(SurfaceOf(terrain, sink.first_i, sink.first_j), h,
+           Vec3(w.qx - sink.first_i * h, w.qy - sink.first_j * h, w.qz), &sink.best);
+  VisitFeatures(terrain, w, &sink);
   const Nearest& best = sink.best;
 
   const double dist = best.delta.norm();

@@ -96,6 +96,44 @@ double DistanceToNearest(const Vec3& p, const std::vector<Vec3>& points) {
   return best;
 }
 
+// On level terrain a capsule's contacts come from its two ends without the scan along it. They
+// must be the general scan's: the same level ground with one far corner vertex raised 1 mm (so
+// the terrain is no longer level and the scan runs) gives the same contacts, for 500 capsules of
+// random pose, length and radius within reach of the ground (sunk, grazing, tilted up to upright).
+TEST(BodyCollisionTest, CapsuleOnLevelGroundGetsTheScansContacts) {
+  const Heightfield level = Flat(0.1, Interpolation::kSmooth);
+  const int n = level.nx();
+  const Heightfield bumped = Grid(
+      n, 0.1, [&](double x, double y) { return x > 1.95 && y > 1.95 ? 1e-3 : 0.0; },
+      Interpolation::kSmooth);
+  ASSERT_EQ(level.min_height(), level.max_height());
+  ASSERT_NE(bumped.min_height(), bumped.max_height());
+  std::mt19937_64 rng(17);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int with_contacts = 0, two_contacts = 0;
+  for (int k = 0; k < 500; ++k) {
+    const double radius = 0.015 + 0.03 * (0.5 + 0.5 * u(rng));
+    const double half_length = 0.05 + 0.1 * (0.5 + 0.5 * u(rng));
+    const Model model = ModelWith({Capsule(radius, half_length, Transform::Identity())});
+    const Mat3 R = AxisAngle(Vec3(u(rng), u(rng), u(rng)).normalized(), 3.2 * u(rng));
+    const double lowest = half_length * std::abs(R(2, 2)) + radius;  // of the axis's lower end
+    const Vec3 p(0.5 * u(rng), 0.5 * u(rng), lowest + 0.025 * u(rng));
+    const ContactSet a = Collide(model, level, Pose(R, p));
+    const ContactSet b = Collide(model, bumped, Pose(R, p));
+    ASSERT_EQ(a.count, b.count) << "capsule " << k;
+    with_contacts += a.count > 0;
+    two_contacts += a.count > 1;
+    for (int c = 0; c < a.count; ++c) {
+      SCOPED_TRACE(::testing::Message() << "capsule " << k << " contact " << c);
+      EXPECT_NEAR(a.contacts[c].depth, b.contacts[c].depth, 1e-12);
+      EXPECT_LT((a.contacts[c].p_W - b.contacts[c].p_W).norm(), 1e-12);
+      EXPECT_LT((a.contacts[c].n_W - b.contacts[c].n_W).norm(), 1e-12);
+    }
+  }
+  EXPECT_GT(with_contacts, 250);
+  EXPECT_GT(two_contacts, 20);  // nearly level ones rest on both ends
+}
+
 TEST(BodyCollisionTest, CapsuleLyingOnFlatSmoothGroundSunkOneCentimetre) {
   const double r = 0.04, hl = 0.15, sink = 0.01;
   // Axis along world x, centre off the grid lines.
