@@ -16,11 +16,13 @@ using terrains::Interpolation;
 // up (bounds the work for a point deep inside a solid).
 constexpr double kDeepSearchCells = 4.0;
 // Projected Newton on a convex bilinear patch: iteration cap, step halvings, the step length [m]
-// at which it has converged (quadratic convergence: the distance is then exact to rounding), and
-// the step length [m] below which a step is taken without the decrease test.
+// after which it has converged (quadratic convergence: what is left is of the order of the step
+// squared over the patch's curvature radius, ~1e-13 m, and the distance, stationary there, is
+// exact to rounding; one iteration fewer than stopping at 1e-13), and the step length [m] below
+// which a step is taken without the decrease test.
 constexpr int kMaxNewtonIterations = 20;
 constexpr int kMaxHalvings = 12;
-constexpr double kNewtonTolerance = 1e-13;
+constexpr double kNewtonTolerance = 1e-7;
 constexpr double kLocalStep = 1e-7;
 // A patch is treated as convex for a query point when |z_XY| * max|z - q_z| stays below this
 // (f is then strictly convex over the searched box, see NewtonNearest).
