@@ -27,9 +27,9 @@ constexpr double kLocalStep = 1e-7;
 // A patch is treated as convex for a query point when |z_XY| * max|z - q_z| stays below this
 // (f is then strictly convex over the searched box, see NewtonNearest).
 constexpr double kConvexityLimit = 0.9;
-// Non-convex patches: samples along X, then golden-section iterations in the best bracket until
-// it is narrower than kGoldenTolerance [m] (the distance, stationary there, is then exact to
-// ~1e-18 m; at most kGoldenIterations, 0.618^60 of a bracket).
+// Non-convex patches: samples along X, then regula falsi (or golden-section) iterations in the
+// best bracket until it is narrower than kGoldenTolerance [m] (the distance, stationary there, is
+// then exact to ~1e-18 m; at most kGoldenIterations, 0.618^60 of a bracket for golden section).
 constexpr int kRuledSamples = 16;
 constexpr int kGoldenIterations = 60;
 constexpr double kGoldenTolerance = 1e-9;
@@ -178,57 +178,90 @@ void NewtonNearest(const Bilinear& s, const Box& box, const Vec3& q, double* X_o
 }
 
 // min over Y in [y0, y1] of f(X, Y) at fixed X: the patch's ruling at X is a straight segment
-// (X, Y, z0 + m Y), so its closest point is the clamped projection.
-double RuledDist2(const Bilinear& s, const Box& box, const Vec3& q, double X, double* Y) {
+// (X, Y, z0 + m Y), so its closest point is the clamped projection. *dphi is half the derivative
+// of that minimum phi(X) = f(X, Y*(X)): d/dX f at (X, Y*) (Y* is stationary in Y or held at a
+// bound), (X - q_x) + (z - q_z) z_X.
+double RuledDist2(const Bilinear& s, const Box& box, const Vec3& q, double X, double* Y,
+                  double* dphi) {
   const double z0 = s.a + s.b * X;
   const double m = s.c + s.d * X;
   *Y = std::clamp((q.y() + m * (q.z() - z0)) / (1.0 + m * m), box.y0, box.y1);
+  *dphi = (X - q.x()) + (s.Z(X, *Y) - q.z()) * (s.b + s.d * *Y);
   return Dist2(s, q, X, *Y);
 }
 
 // Non-convex case (the point is beyond a focal distance of a strongly twisted patch): minimise
-// the exact 1-D function X -> min_Y f(X, Y) over [x0, x1] by sampling and a golden-section
-// refinement of the best sample's bracket.
+// the exact 1-D function phi(X) = min_Y f(X, Y) over [x0, x1] by sampling, then in the best
+// sample's bracket by Illinois regula falsi on phi' when phi' changes sign across it
+// (superlinear: about 6 evaluations), else (a minimum at an end of the box, or no sign change)
+// by golden section; the best point seen is kept.
 void RuledNearest(const Bilinear& s, const Box& box, const Vec3& q, double* X_out, double* Y_out) {
   const double step = (box.x1 - box.x0) / kRuledSamples;
   const auto sample = [&](int k) { return k == kRuledSamples ? box.x1 : box.x0 + k * step; };
-  double Y = 0.0;
+  double Y = 0.0, dphi = 0.0;
   int best_k = 0;
   double best_f = std::numeric_limits<double>::infinity();
+  std::array<double, kRuledSamples + 1> slope;
   for (int k = 0; k <= kRuledSamples; ++k) {
-    const double f = RuledDist2(s, box, q, sample(k), &Y);
+    const double f = RuledDist2(s, box, q, sample(k), &Y, &slope[k]);
     if (f < best_f) {
       best_f = f;
       best_k = k;
     }
   }
   double best_x = sample(best_k);
-  constexpr double kInvPhi = 0.6180339887498949;  // (sqrt(5) - 1) / 2
-  double lo = sample(std::max(best_k - 1, 0));
-  double hi = sample(std::min(best_k + 1, kRuledSamples));
-  double x1 = hi - kInvPhi * (hi - lo), x2 = lo + kInvPhi * (hi - lo);
-  double f1 = RuledDist2(s, box, q, x1, &Y), f2 = RuledDist2(s, box, q, x2, &Y);
-  for (int it = 0; it < kGoldenIterations && hi - lo > kGoldenTolerance; ++it) {
-    if (f1 < f2) {
-      hi = x2;
-      x2 = x1;
-      f2 = f1;
-      x1 = hi - kInvPhi * (hi - lo);
-      f1 = RuledDist2(s, box, q, x1, &Y);
-    } else {
-      lo = x1;
-      x1 = x2;
-      f1 = f2;
-      x2 = lo + kInvPhi * (hi - lo);
-      f2 = RuledDist2(s, box, q, x2, &Y);
+  const int k_lo = std::max(best_k - 1, 0), k_hi = std::min(best_k + 1, kRuledSamples);
+  double lo = sample(k_lo), hi = sample(k_hi);
+  double d_lo = slope[k_lo], d_hi = slope[k_hi];
+  if (d_lo < 0.0 && d_hi > 0.0) {
+    int side = 0;  // which end the last iteration moved: -1 lo, +1 hi
+    for (int it = 0; it < kGoldenIterations && hi - lo > kGoldenTolerance; ++it) {
+      const double w = hi - lo;
+      const double x = std::clamp(lo - d_lo * w / (d_hi - d_lo), lo + 1e-3 * w, hi - 1e-3 * w);
+      const double f = RuledDist2(s, box, q, x, &Y, &dphi);
+      if (f < best_f) {
+        best_f = f;
+        best_x = x;
+      }
+      if (dphi == 0.0) break;
+      if (dphi < 0.0) {
+        lo = x;
+        d_lo = dphi;
+        if (side == -1) d_hi *= 0.5;
+        side = -1;
+      } else {
+        hi = x;
+        d_hi = dphi;
+        if (side == +1) d_lo *= 0.5;
+        side = +1;
+      }
     }
+  } else {
+    constexpr double kInvPhi = 0.6180339887498949;  // (sqrt(5) - 1) / 2
+    double x1 = hi - kInvPhi * (hi - lo), x2 = lo + kInvPhi * (hi - lo);
+    double f1 = RuledDist2(s, box, q, x1, &Y, &dphi), f2 = RuledDist2(s, box, q, x2, &Y, &dphi);
+    for (int it = 0; it < kGoldenIterations && hi - lo > kGoldenTolerance; ++it) {
+      if (f1 < f2) {
+        hi = x2;
+        x2 = x1;
+        f2 = f1;
+        x1 = hi - kInvPhi * (hi - lo);
+        f1 = RuledDist2(s, box, q, x1, &Y, &dphi);
+      } else {
+        lo = x1;
+        x1 = x2;
+        f1 = f2;
+        x2 = lo + kInvPhi * (hi - lo);
+        f2 = RuledDist2(s, box, q, x2, &Y, &dphi);
+      }
+    }
+    if (f1 < best_f) {
+      best_x = x1;
+      best_f = f1;
+    }
+    if (f2 < best_f) best_x = x2;
   }
-  if (f1 < best_f) {
-    best_x = x1;
-    best_f = f1;
-  }
-  if (f2 < best_f) best_x = x2;
-  RuledDist2(s, box, q, best_x, &Y);
+  RuledDist2(s, box, q, best_x, &Y, &dphi);
   *X_out = best_x;
   *Y_out = Y;
 }
