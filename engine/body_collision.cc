@@ -717,7 +717,6 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
     // the contacts.
     add_sample(seg.At(0.0));
     add_sample(seg.At(1.0));
-    scan.num_minima = 0;
   } else {
     CapsuleSample previous;
     bool have_previous = false;
