@@ -778,20 +778,23 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
 
 }  // namespace
 
+double ShapeSpeed(const CollisionShape& shape, const Motion& v_b) {
+  const double extent = shape.type == CollisionShape::Type::kBox ? shape.half_extents.norm()
+                                                                 : shape.half_length + shape.radius;
+  return (v_b.lin + v_b.ang.cross(shape.X_BS.p)).norm() + v_b.ang.norm() * extent;
+}
+
+double ShapeMargin(const Model& model, double speed) {
+  return model.options.contact_margin +
+         std::min(kMaxSpeculativeTravel, 1.5 * model.options.dt * speed);
+}
+
 void CollideBodies(const Model& model, const terrains::Heightfield& terrain, const Data& data,
                    ContactSet* contacts) {
   for (int s = 0; s < static_cast<int>(model.collision_shapes.size()); ++s) {
     const CollisionShape& shape = model.collision_shapes[s];
     const Transform X_WS = data.X_WB[shape.body] * shape.X_BS;
-    // Speculative margin: how far any point of the shape can travel in this step (with headroom
-    // for the step's acceleration), up to kMaxSpeculativeTravel.
-    const Motion& v_b = data.v_body[shape.body];
-    const double extent = shape.type == CollisionShape::Type::kBox
-                              ? shape.half_extents.norm()
-                              : shape.half_length + shape.radius;
-    const double speed = (v_b.lin + v_b.ang.cross(shape.X_BS.p)).norm() + v_b.ang.norm() * extent;
-    const double margin = model.options.contact_margin +
-                          std::min(kMaxSpeculativeTravel, 1.5 * model.options.dt * speed);
+    const double margin = ShapeMargin(model, ShapeSpeed(shape, data.v_body[shape.body]));
     Vec3 lo, hi;
     WorldAabb(shape, X_WS, &lo, &hi);
     lo.head<2>().array() -= margin;

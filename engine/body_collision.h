@@ -101,4 +101,13 @@ inline constexpr double kMaxSpeculativeTravel = 0.1;
 void CollideBodies(const Model& model, const terrains::Heightfield& terrain, const Data& data,
                    ContactSet* contacts);
 
+/// An upper bound on the speed of any point of `shape` [m/s] given the velocity of its body in
+/// the body's frame.
+double ShapeSpeed(const CollisionShape& shape, const Motion& v_b);
+
+/// The detection margin of a shape whose points move at most at `speed`: contact_margin plus
+/// 1.5 dt speed (the distance they can travel in the step, with headroom for the step's
+/// acceleration), the second term at most kMaxSpeculativeTravel [m].
+double ShapeMargin(const Model& model, double speed);
+
 }  // namespace springbok::engine

@@ -18,6 +18,7 @@ Data::Data(const Model& model)
       tau_passive(VecJ::Zero()),
       tau_spring(VecJ::Zero()),
       joint_limit_torque(VecJ::Zero()) {
+  reach = ComputeReachBounds(model);
   foot_friction.fill(model.options.friction);
   body_friction = model.options.friction;
   foot_contact.fill(false);

@@ -71,7 +71,13 @@ struct alignas(64) Data {
   ArrowFactor factor;  // of M + diag(0, implicit PD terms) (FactorMassMatrix)
 
   // ---- contacts (the step with a terrain) --------------------------------------------------
-  ContactSet contacts;                                // found by collision detection
+  ContactSet contacts;  // found by collision detection
+  // Whether the last step detected its contacts a second time, for a foot or shape that the
+  // step's impulses sped up beyond its detection margin (engine/step.cc, OutrunsDetection), with
+  // that check's model bounds and the body velocities after the step it computed.
+  bool redetected = false;
+  ReachBounds reach;
+  std::array<Motion, kNumBodies> v_body_next;
   ContactSolverWorkspace solver;                      // constraint blocks, warm start
   std::array<Vec3, kMaxContacts> contact_force_W;     // per contact, in W (N)
   std::array<Vec3, kNumLegs> foot_force_W;            // total on each foot, in W (N)

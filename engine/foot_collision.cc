@@ -649,18 +649,22 @@ int NearestTerrainFeatures(const Heightfield& terrain, const Vec3& p_W, double m
   return num_out;
 }
 
+double FootSpeed(const Model& model, int leg, const Motion& v_shank) {
+  return (v_shank.lin + v_shank.ang.cross(model.foot_offset[leg])).norm();
+}
+
+double FootMargin(const Model& model, double speed) {
+  return model.options.contact_margin + 1.5 * model.options.dt * speed;
+}
+
 void CollideFeet(const Model& model, const Heightfield& terrain, const Data& data,
                  ContactSet* contacts) {
   const double r = model.foot_radius;
   std::array<TerrainProximity, kMaxFeatureContacts> features;
   for (int leg = 0; leg < kNumLegs; ++leg) {
     const Vec3& c = data.p_WF[leg];
-    // Speculative margin: the distance the foot can travel in this step (with headroom for the
-    // step's acceleration), so that a fast swing cannot pass the surface between two detections.
     const int shank = LegBody(leg, 2);
-    const Motion& v_S = data.v_body[shank];
-    const double speed = (v_S.lin + v_S.ang.cross(model.foot_offset[leg])).norm();
-    const double margin = model.options.contact_margin + 1.5 * model.options.dt * speed;
+    const double margin = FootMargin(model, FootSpeed(model, leg, data.v_body[shank]));
     const int n = NearestTerrainFeatures(terrain, c, r + margin, &features);
     for (int k = 0; k < n; ++k) {
       const TerrainProximity& prox = features[k];

@@ -93,4 +93,12 @@ int NearestTerrainFeatures(const terrains::Heightfield& terrain, const Vec3& p_W
 void CollideFeet(const Model& model, const terrains::Heightfield& terrain, const Data& data,
                  ContactSet* contacts);
 
+/// Speed of leg `leg`'s foot sphere centre [m/s] given the velocity of its shank (the KFE body)
+/// in the shank's frame.
+double FootSpeed(const Model& model, int leg, const Motion& v_shank);
+
+/// The detection margin of a foot moving at `speed`: contact_margin plus 1.5 dt speed [m], the
+/// distance it can travel in the step with headroom for the step's acceleration.
+double FootMargin(const Model& model, double speed);
+
 }  // namespace springbok::engine

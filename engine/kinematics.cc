@@ -80,6 +80,20 @@ void ForwardKinematics(const Model& model, Data* data) {
   }
 }
 
+void BodyVelocities(const Model& model, const Data& data, const VecV& v,
+                    std::array<Motion, kNumBodies>* v_body) {
+  (*v_body)[0] = {v.segment<3>(0), v.segment<3>(3)};
+  for (int l = 0; l < kNumLegs; ++l) {
+    for (int k = 0; k < kJointsPerLeg; ++k) {
+      const int b = LegBody(l, k), j = LegJoint(l, k);
+      const Motion& parent = (*v_body)[k == 0 ? 0 : LegBody(l, k - 1)];
+      const Transform& X_PB = data.X_PB[b];
+      (*v_body)[b].lin = X_PB.R.transpose() * (parent.lin - X_PB.p.cross(parent.ang));
+      (*v_body)[b].ang = X_PB.R.transpose() * parent.ang + model.joint_axis[j] * v[6 + j];
+    }
+  }
+}
+
 void FootJacobians(const Model& model, Data* data) {
   const Transform& X_WB = data->X_WB[0];
   for (int l = 0; l < kNumLegs; ++l) {

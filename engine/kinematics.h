@@ -11,6 +11,11 @@ namespace springbok::engine {
 /// foot sphere centres p_WF. The base quaternion in q must be unit length.
 void ForwardKinematics(const Model& model, Data* data);
 
+/// Every body's velocity in its own frame for the generalised velocity v, from the poses X_PB of
+/// ForwardKinematics (the velocity half of ForwardKinematics, for a velocity other than data.v).
+void BodyVelocities(const Model& model, const Data& data, const VecV& v,
+                    std::array<Motion, kNumBodies>* v_body);
+
 /// World-frame foot Jacobians from the poses of ForwardKinematics: the velocity of the foot
 /// sphere centre of leg l is v_WF = J_foot_base[l] v[0:6] + J_foot_leg[l] v[6+3l : 9+3l] (m/s).
 void FootJacobians(const Model& model, Data* data);

@@ -1,6 +1,8 @@
 #include "engine/model.h"
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -18,6 +20,38 @@ double Model::TotalMass() const {
   double m = 0.0;
   for (const Inertia& I : inertia) m += I.mass;
   return m;
+}
+
+ReachBounds ComputeReachBounds(const Model& model) {
+  std::array<double, kNumBodies> body_reach{};  // from the body's own origin
+  for (const CollisionShape& shape : model.collision_shapes) {
+    const double extent = shape.type == CollisionShape::Type::kBox
+                              ? shape.half_extents.norm()
+                              : shape.half_length + shape.radius;
+    double& r = body_reach[shape.body];
+    r = std::max(r, shape.X_BS.p.norm() + extent);
+  }
+  for (int l = 0; l < kNumLegs; ++l) {
+    double& r = body_reach[LegBody(l, kJointsPerLeg - 1)];
+    r = std::max(r, model.foot_offset[l].norm() + model.foot_radius);
+  }
+  ReachBounds out;
+  out.base = body_reach[0];
+  for (int l = 0; l < kNumLegs; ++l) {
+    // Joint k's origin is the origin of body k of the leg; body m >= k is at most the offsets of
+    // joints k+1..m from it.
+    for (int k = 0; k < kJointsPerLeg; ++k) {
+      double chain = 0.0, reach = 0.0;
+      for (int m = k; m < kJointsPerLeg; ++m) {
+        if (m > k) chain += model.joint_offset[LegJoint(l, m)].norm();
+        reach = std::max(reach, chain + body_reach[LegBody(l, m)]);
+      }
+      out.joint[LegJoint(l, k)] = reach;
+    }
+    out.base =
+        std::max(out.base, model.joint_offset[LegJoint(l, 0)].norm() + out.joint[LegJoint(l, 0)]);
+  }
+  return out;
 }
 
 void Validate(const Model& model) {

@@ -107,6 +107,17 @@ struct Model {
   double TotalMass() const;
 };
 
+/// Upper bounds on lever arms over all configurations (m): `base`, on the distance from the base
+/// origin to any point of the robot's collision geometry (foot spheres and shapes); `joint[j]`,
+/// on the distance from joint j's origin to any such point of the bodies it moves. (A point of a
+/// leg body is at most the leg's joint offsets between the two plus the body's farthest shape or
+/// foot sphere away.)
+struct ReachBounds {
+  double base = 0.0;
+  std::array<double, kNumJoints> joint{};
+};
+ReachBounds ComputeReachBounds(const Model& model);
+
 /// Checks the invariants the algorithms rely on (positive masses, positive-definite inertias,
 /// unit axes, ordered limits, finite numbers); throws std::invalid_argument naming the offending
 /// body or joint.

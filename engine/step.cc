@@ -38,21 +38,63 @@ void IntegratePositions(const Model& model, const VecV& v_pos, Data* data) {
   data->time += dt;
 }
 
+// Whether the velocity v_next, solved with the contacts detected at the start of the step, moves
+// a foot or a body shape farther in the step than the margin it was detected with (computed from
+// its speed at the start). An impulse within the step can do that: the base box striking a stair
+// edge flings a light leg (in the stress test one foot went from 4 to 40 rad/s of joint speed in
+// a step, travelled 8 cm and sank 2.3 cm into a riser that no contact had been detected on).
+// Sets data->v_body_next to the bodies' velocities under v_next when it gets that far.
+bool OutrunsDetection(const Model& model, const VecV& v_next, Data* data) {
+  const double dt = model.options.dt;
+  // A bound first, which settles most steps: the velocity of a point of leg l changes by at most
+  // |dv_lin| + R |dw| + sum_k R_k |dqd_k| over the leg's joints (data->reach: every point is within
+  // R of the base origin and within R_k of joint k's). If that moves it less than contact_margin
+  // in the step, it travels at most dt times its old speed plus contact_margin: within its margin.
+  const VecV dv = v_next - data->v;
+  double dqd = 0.0;
+  for (int j = 0; j < kNumJoints; j += kJointsPerLeg) {
+    double leg = 0.0;
+    for (int k = 0; k < kJointsPerLeg; ++k)
+      leg += data->reach.joint[j + k] * std::abs(dv[6 + j + k]);
+    dqd = std::max(dqd, leg);
+  }
+  const double dspeed = dv.head<3>().norm() + data->reach.base * dv.segment<3>(3).norm() + dqd;
+  if (dt * dspeed <= model.options.contact_margin) return false;
+
+  std::array<Motion, kNumBodies>& v_body_next = data->v_body_next;
+  BodyVelocities(model, *data, v_next, &v_body_next);
+  for (int leg = 0; leg < kNumLegs; ++leg) {
+    const int shank = LegBody(leg, 2);
+    const double travel = dt * FootSpeed(model, leg, v_body_next[shank]);
+    if (travel > FootMargin(model, FootSpeed(model, leg, data->v_body[shank]))) return true;
+  }
+  for (const CollisionShape& shape : model.collision_shapes) {
+    const double margin = ShapeMargin(model, ShapeSpeed(shape, data->v_body[shape.body]));
+    const double speed_next = ShapeSpeed(shape, v_body_next[shape.body]);
+    // A margin at its cap does not grow with the speed: detecting again would find the same.
+    if (dt * speed_next > margin && ShapeMargin(model, speed_next) > margin) return true;
+  }
+  return false;
+}
+
 void StepImpl(const Model& model, const terrains::Heightfield* terrain, Data* data) {
   const double dt = model.options.dt;
   ForwardKinematics(model, data);
   BiasForces(model, data);
   MassMatrix(model, data);
 
-  data->contacts.Clear();
-  if (terrain != nullptr) {
+  // Collision detection, with the margins of the shapes' speeds in data->v_body.
+  const auto detect = [&] {
+    data->contacts.Clear();
+    if (terrain == nullptr) return;
     CollideFeet(model, *terrain, *data, &data->contacts);
     if (!model.collision_shapes.empty()) {
       CollideBodies(model, *terrain, *data, &data->contacts);
     }
-  }
+  };
+  detect();
 
-  AffineJointTorque motor = PdMotorTorque(model, *data);
+  const AffineJointTorque pd = PdMotorTorque(model, *data);
   KneeSpringTorque springs;
   const AffineJointTorque passive = PassiveTorque(model, *data, &springs);
 
@@ -66,35 +108,50 @@ void StepImpl(const Model& model, const terrains::Heightfield* terrain, Data* da
   // implicit torque ends up beyond its limit is clamped there (explicit, no slope) and the step
   // solved again; each pass clamps at least one more joint, so this ends within kNumJoints passes
   // (in practice 0 or 1).
-  VecV rhs;
+  AffineJointTorque motor;
   VecV v_next;
   VecJ a_joint;
-  for (int pass = 0; pass <= kNumJoints; ++pass) {
-    if (!FactorMassMatrix(data->M, motor.slope + passive.slope, &data->factor)) {
-      throw std::runtime_error("engine::Step: mass matrix is not positive definite");
+  const auto solve = [&] {
+    motor = pd;
+    VecV rhs;
+    for (int pass = 0; pass <= kNumJoints; ++pass) {
+      if (!FactorMassMatrix(data->M, motor.slope + passive.slope, &data->factor)) {
+        throw std::runtime_error("engine::Step: mass matrix is not positive definite");
+      }
+      rhs.head<6>() = base_force - data->bias.head<6>();
+      rhs.tail<kNumJoints>() = motor.tau0 + passive.tau0 - data->bias.tail<kNumJoints>();
+      const VecV v_free = data->v + dt * SolveMassMatrix(data->factor, rhs);
+      BuildConstraints(model, v_free, data);
+      v_next = v_free;
+      if (data->solver.num_blocks > 0) {
+        v_next += SolveMassMatrix(data->factor, SolveConstraints(model, data));
+      }
+      a_joint = (v_next.tail<kNumJoints>() - data->v.tail<kNumJoints>()) / dt;
+      const VecJ tau = motor.At(a_joint);
+      bool clamped = false;
+      for (int j = 0; j < kNumJoints; ++j) {
+        if (std::abs(tau[j]) <= motor.limit[j]) continue;
+        // The envelope for the direction the torque actually takes.
+        motor.limit[j] = AvailableTorque(model.torque_limit[j], model.velocity_limit[j],
+                                         data->v[6 + j], tau[j] >= 0.0 ? 1.0 : -1.0);
+        if (std::abs(tau[j]) <= motor.limit[j]) continue;
+        motor.tau0[j] = std::copysign(motor.limit[j], tau[j]);
+        motor.slope[j] = 0.0;
+        clamped = true;
+      }
+      if (!clamped) break;
     }
-    rhs.head<6>() = base_force - data->bias.head<6>();
-    rhs.tail<kNumJoints>() = motor.tau0 + passive.tau0 - data->bias.tail<kNumJoints>();
-    const VecV v_free = data->v + dt * SolveMassMatrix(data->factor, rhs);
-    BuildConstraints(model, v_free, data);
-    v_next = v_free;
-    if (data->solver.num_blocks > 0) {
-      v_next += SolveMassMatrix(data->factor, SolveConstraints(model, data));
-    }
-    a_joint = (v_next.tail<kNumJoints>() - data->v.tail<kNumJoints>()) / dt;
-    const VecJ tau = motor.At(a_joint);
-    bool clamped = false;
-    for (int j = 0; j < kNumJoints; ++j) {
-      if (std::abs(tau[j]) <= motor.limit[j]) continue;
-      // The envelope for the direction the torque actually takes.
-      motor.limit[j] = AvailableTorque(model.torque_limit[j], model.velocity_limit[j],
-                                       data->v[6 + j], tau[j] >= 0.0 ? 1.0 : -1.0);
-      if (std::abs(tau[j]) <= motor.limit[j]) continue;
-      motor.tau0[j] = std::copysign(motor.limit[j], tau[j]);
-      motor.slope[j] = 0.0;
-      clamped = true;
-    }
-    if (!clamped) break;
+  };
+  solve();
+  // A shape that the step's impulses sped up beyond its detection margin: detect again with the
+  // margins of the new velocity and solve again (once; rare: a hard impact elsewhere on the robot).
+  data->redetected = false;
+  if (terrain != nullptr && OutrunsDetection(model, v_next, data)) {
+    std::swap(data->v_body, data->v_body_next);
+    detect();
+    std::swap(data->v_body, data->v_body_next);
+    solve();
+    data->redetected = true;
   }
   data->tau_motor = motor.At(a_joint);
   data->tau_passive = passive.At(a_joint);

@@ -17,7 +17,9 @@ void Integrate(const Model& model, Data* data);
 ///   passive torques (implicit PD, damping, knee springs) -> factor H = M + dt Kd + dt^2 Kp (+ the
 ///   springs' and damping's diagonal) -> free velocity
 ///   -> contacts and joint limits (engine/contact_solver.h) -> torque saturation check -> new
-///   velocity -> position correction (split) -> Integrate.
+///   velocity -> [if that velocity carries a foot or shape farther than the margin it was
+///   detected with: collision again with the new velocity's margins, and the solve again;
+///   data->redetected] -> position correction (split) -> Integrate.
 /// Inputs are data->q_target, qd_target, tau_feedforward and the external wrench. Afterwards
 /// data->tau_motor holds the motor torque that was applied (within the torque-speed envelope of
 /// engine/actuation.h), data->tau_passive the passive torque (damping + springs),

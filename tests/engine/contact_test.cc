@@ -277,11 +277,13 @@ void StressOnTerrain(const Model& model, terrains::TerrainType type, Spawn spawn
 // Check 5: 100k steps on each terrain type at difficulty 1 with random PD targets within the
 // joint limits, resampled every 20 ms: no NaN or Inf, penetration below 2 cm, kinetic energy
 // bounded. A robot that falls over (or wanders 3 m away) is put back standing at the centre.
-// Last measured (Release): deepest penetration 1.41-1.93 cm, kinetic energy at most 156 J. On
-// six of the nine terrains the deepest is the same event, a foot at step 28229 on the flat spawn
-// platform before the trajectories part: the robot spends most of its time near the centre, so
-// this workload exercises the terrain's features less than its name says; the next test spreads it
-// over the tile.
+// Last measured (Release): deepest penetration 0.08-0.84 cm, kinetic energy at most 156 J. Until
+// Step detected contacts again for shapes that the step's own impulses speed up beyond their
+// detection margin (ContactsOutrunWithinTheStepAreDetectedAgain) it was 1.41-1.93 cm, on six of
+// the nine terrains the same event, a foot at step 28229 on the flat spawn platform before the
+// trajectories part: the robot spends most of its time near the centre, so this workload
+// exercises the terrain's features less than its name says; the next test spreads it over the
+// tile.
 TEST(ContactTest, StressOnEveryTerrain) {
   const Model model = robots::AnymalC();
   for (terrains::TerrainType type : terrains::kAllTerrainTypes) {
@@ -292,7 +294,9 @@ TEST(ContactTest, StressOnEveryTerrain) {
 // Check 5 again with the robot put back at random clear spots over the tile (+-2.5 m from the
 // centre, at most 1 mm of overlap when placed, 3.6 m wander limit), so that it falls on the
 // stairs, stones and obstacles themselves. Last measured (Release): deepest penetration
-// 1.33-1.89 cm, kinetic energy at most 326 J. The holes it found: 3.5 cm with the base box yawed
+// 0.09-1.20 cm, kinetic energy at most 311 J (1.33-1.89 cm before the second detection, and
+// 2.3 cm on stairs_down with an unrelated solver change: a foot flung 8 cm within one step by the
+// base box's impact on a tread, into a riser). The holes it found: 3.5 cm with the base box yawed
 // against an obstacle's wall (no contact for 8 steps; fixed by the edge-edge axes,
 // engine/body_collision.h); 3.9-4.7 cm for a foot in a 10 cm slot beside a stone, thrown into
 // one wall by the position correction's singular solve with the other wall
@@ -544,6 +548,34 @@ TEST(ContactTest, StepOnEveryTerrainDoesNotAllocate) {
     EXPECT_EQ(scope.Count(), 0) << terrains::TerrainTypeName(type);
   }
   EXPECT_GT(body_contacts, 0);
+}
+
+// A step whose own impulse carries the feet farther than the margin they were detected with: a
+// push of 100 kN down on the robot at rest 4 cm above flat ground, its legs made rigid (stiff
+// implicit PD, no torque limit), gives 10 m/s within the step, 5 cm of travel, while the margin
+// from the feet's speed at the start is the bare 2 cm, so no contact is detected at first. Step
+// detects the contacts again with the margins of the solved velocity and solves again: the feet
+// stop at the ground. (Without the second detection they end 0.6-1 cm deep.)
+TEST(ContactTest, ContactsOutrunWithinTheStepAreDetectedAgain) {
+  Model model = robots::AnymalC();
+  model.actuator.kp.setConstant(1e5);
+  model.actuator.kd.setConstant(1e3);
+  model.torque_limit.setConstant(1e9);
+  model.velocity_limit.setConstant(1e9);
+  const terrains::Heightfield terrain = Flat();
+  Data d = StandingRobot(model, terrain);
+  d.q[2] += 0.04;
+  d.external_force_W = Vec3(0.0, 0.0, -1e5);
+  Step(model, terrain, &d);
+  EXPECT_TRUE(d.redetected);
+  ForwardKinematics(model, &d);
+  for (int l = 0; l < kNumLegs; ++l) {
+    EXPECT_GT(d.p_WF[l].z() - model.foot_radius, -1e-3) << "leg " << l;
+  }
+  // An ordinary step needs no second detection.
+  Data rest = StandingRobot(model, terrain);
+  Step(model, terrain, &rest);
+  EXPECT_FALSE(rest.redetected);
 }
 
 // External pushes move the base as F = m a in free flight.

@@ -72,5 +72,49 @@ TEST(KinematicsTest, BodyVelocitiesMatchPoseDerivatives) {
   }
 }
 
+// ComputeReachBounds against sampled configurations: every corner of a box, every point of a
+// capsule's end spheres and of a foot sphere on the line from the reference point, is within the
+// bound of the base origin and of each joint that moves it.
+TEST(KinematicsTest, ReachBoundsHoldOverRandomConfigurations) {
+  const Model model = robots::AnymalC();
+  const ReachBounds reach = ComputeReachBounds(model);
+  Data data(model);
+  std::mt19937_64 rng(5);
+  double tightest_base = 0.0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    data.q = testing::RandomConfiguration(model, &rng);
+    ForwardKinematics(model, &data);
+    // Farthest point of a ball (centre c, radius r) from p: |c - p| + r.
+    const auto check = [&](int body, const Vec3& c_W, double r) {
+      const double from_base = (c_W - data.X_WB[0].p).norm() + r;
+      tightest_base = std::max(tightest_base, from_base);
+      ASSERT_LE(from_base, reach.base + 1e-12) << "body " << body;
+      if (body == 0) return;
+      const int leg = LegOfJoint(body - 1);
+      for (int b = LegBody(leg, 0); b <= body; ++b) {
+        ASSERT_LE((c_W - data.X_WB[b].p).norm() + r, reach.joint[b - 1] + 1e-12)
+            << "body " << body << " from joint " << b - 1;
+      }
+    };
+    for (const CollisionShape& shape : model.collision_shapes) {
+      const Transform X_WS = data.X_WB[shape.body] * shape.X_BS;
+      if (shape.type == CollisionShape::Type::kBox) {
+        for (int corner = 0; corner < 8; ++corner) {
+          const Vec3 sign((corner & 1) ? 1.0 : -1.0, (corner & 2) ? 1.0 : -1.0,
+                          (corner & 4) ? 1.0 : -1.0);
+          check(shape.body, X_WS.ActPoint(shape.half_extents.cwiseProduct(sign)), 0.0);
+        }
+      } else {
+        for (double end : {-1.0, 1.0}) {
+          check(shape.body, X_WS.ActPoint(Vec3(0.0, 0.0, end * shape.half_length)), shape.radius);
+        }
+      }
+    }
+    for (int l = 0; l < kNumLegs; ++l) check(LegBody(l, 2), data.p_WF[l], model.foot_radius);
+  }
+  // Not vacuous: the base bound is reached to within a few centimetres.
+  EXPECT_GT(tightest_base, reach.base - 0.1);
+}
+
 }  // namespace
 }  // namespace springbok::engine
