@@ -11,6 +11,7 @@
 #include <random>
 #include <stdexcept>
 #include <string>
+#include <system_error>
 
 #include "engine/crba.h"
 #include "engine/kinematics.h"
@@ -33,14 +34,27 @@ struct MjDeleter {
 using MjModelPtr = std::unique_ptr<mjModel, MjDeleter>;
 using MjDataPtr = std::unique_ptr<mjData, MjDeleter>;
 
-// A fresh folder under the test's temporary directory.
-std::filesystem::path TempDir(const std::string& name) {
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() /
-                                    ("springbok_mjcf_" + name + "_" + std::to_string(::getpid()));
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
-  return dir;
-}
+// A fresh folder under the system's temporary directory, removed with what it holds when the
+// test ends (the name carries the process id, so that concurrent runs do not collide).
+class TempDir {
+ public:
+  explicit TempDir(const std::string& name)
+      : path_(std::filesystem::temp_directory_path() /
+              ("springbok_mjcf_" + name + "_" + std::to_string(::getpid()))) {
+    std::filesystem::remove_all(path_);
+    std::filesystem::create_directories(path_);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  ~TempDir() {
+    std::error_code ignored;
+    std::filesystem::remove_all(path_, ignored);
+  }
+  std::filesystem::path operator/(const std::string& file) const { return path_ / file; }
+
+ private:
+  std::filesystem::path path_;
+};
 
 MjModelPtr Load(const std::string& xml_path) {
   char error[1000] = "";
@@ -59,7 +73,7 @@ double RelativeError(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
 // bias_ours = T^T (bias_mj + M_mj (dT/dt) v).
 TEST(MjcfExportTest, MuJoCoAgreesOnMassMatrixAndBiasForces) {
   const engine::Model model = AnymalC();
-  const std::filesystem::path dir = TempDir("dynamics");
+  const TempDir dir("dynamics");
   const std::string xml = (dir / "anymal_c.xml").string();
   WriteMjcf(model, nullptr, xml);
   MjModelPtr m = Load(xml);
@@ -109,7 +123,7 @@ TEST(MjcfExportTest, MuJoCoAgreesOnMassMatrixAndBiasForces) {
 // The exported actuators are our PD: MuJoCo's actuator force equals kp (q* - q) - kd qd, clamped.
 TEST(MjcfExportTest, ActuatorsArePdWithTorqueLimit) {
   const engine::Model model = AnymalC();
-  const std::filesystem::path dir = TempDir("actuators");
+  const TempDir dir("actuators");
   const std::string xml = (dir / "anymal_c.xml").string();
   WriteMjcf(model, nullptr, xml);
   MjModelPtr m = Load(xml);
@@ -140,7 +154,7 @@ TEST(MjcfExportTest, HeightfieldMatchesTerrainAtVertices) {
   params.difficulty = 1.0;
   const terrains::Heightfield terrain = terrains::Generate(terrains::TerrainType::kRough, params);
   ASSERT_GT(terrain.max_height(), terrain.min_height());
-  const std::filesystem::path dir = TempDir("terrain");
+  const TempDir dir("terrain");
   const std::string xml = (dir / "rough.xml").string();
   WriteMjcf(model, &terrain, xml);
   EXPECT_TRUE(std::filesystem::exists(dir / "rough.hfield.bin"));
