@@ -42,9 +42,9 @@ randomization.push_interval: [4, 8]
 randomization.push_duration: 0.10000000000000001
 randomization.link_mass: 0.10000000000000001
 randomization.payload_mass: 0
-randomization.command_x: [-1.2, 1.2]
-randomization.command_y: [-0.59999999999999998, 0.59999999999999998]
-randomization.command_yaw: [-1.2, 1.2]
+randomization.command_x: [0.5, 1.2]
+randomization.command_y: [-0.29999999999999999, 0.29999999999999999]
+randomization.command_yaw: [-0.5, 0.5]
 randomization.command_resample_s: 10
 history.delay_1: 0.01
 history.delay_2: 0.02
@@ -67,7 +67,7 @@ curriculum.platform_size: 2
 curriculum.max_init_row: 4
 curriculum.min_init_row: 0
 curriculum.seed: 0
-train.iterations: 4000
+train.iterations: 3000
 policy.latent_dim: 16
 policy.encoder_hidden: [256, 128]
 policy.actor_hidden: [256, 128, 64]
