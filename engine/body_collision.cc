@@ -779,9 +779,7 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
 }  // namespace
 
 double ShapeSpeed(const CollisionShape& shape, const Motion& v_b) {
-  const double extent = shape.type == CollisionShape::Type::kBox ? shape.half_extents.norm()
-                                                                 : shape.half_length + shape.radius;
-  return (v_b.lin + v_b.ang.cross(shape.X_BS.p)).norm() + v_b.ang.norm() * extent;
+  return (v_b.lin + v_b.ang.cross(shape.X_BS.p)).norm() + v_b.ang.norm() * ShapeExtent(shape);
 }
 
 double ShapeMargin(const Model& model, double speed) {

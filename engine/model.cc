@@ -22,14 +22,16 @@ double Model::TotalMass() const {
   return m;
 }
 
+double ShapeExtent(const CollisionShape& shape) {
+  return shape.type == CollisionShape::Type::kBox ? shape.half_extents.norm()
+                                                  : shape.half_length + shape.radius;
+}
+
 ReachBounds ComputeReachBounds(const Model& model) {
   std::array<double, kNumBodies> body_reach{};  // from the body's own origin
   for (const CollisionShape& shape : model.collision_shapes) {
-    const double extent = shape.type == CollisionShape::Type::kBox
-                              ? shape.half_extents.norm()
-                              : shape.half_length + shape.radius;
     double& r = body_reach[shape.body];
-    r = std::max(r, shape.X_BS.p.norm() + extent);
+    r = std::max(r, shape.X_BS.p.norm() + ShapeExtent(shape));
   }
   for (int l = 0; l < kNumLegs; ++l) {
     double& r = body_reach[LegBody(l, kJointsPerLeg - 1)];

@@ -107,6 +107,10 @@ struct Model {
   double TotalMass() const;
 };
 
+/// Distance from a collision shape's origin to its farthest point (m): a box's half diagonal, a
+/// capsule's half length plus radius.
+double ShapeExtent(const CollisionShape& shape);
+
 /// Upper bounds on lever arms over all configurations (m): `base`, on the distance from the base
 /// origin to any point of the robot's collision geometry (foot spheres and shapes); `joint[j]`,
 /// on the distance from joint j's origin to any such point of the bodies it moves. (A point of a
