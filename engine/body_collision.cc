@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <utility>
 
 #include "engine/foot_collision.h"
 
@@ -238,6 +239,12 @@ void EmitContacts(const CollisionShape& shape, int shape_index, const BoxCandida
   if (n == 0) return;
   constexpr double kDepthTie = 1e-6;  // m
   constexpr double kAreaTie = 1e-8;   // m^2
+  // Touching: a candidate this close counts with the overlapping ones (m). A face resting on stone
+  // edges after the position correction has its points along the edges at gaps up to some 1e-5 m;
+  // taken for gaps, the polygon went to speculative points centimetres off the edges, the line
+  // was held at one end only, and the box rotated about it 1.7 cm into the stones within two
+  // steps (BodyCollisionTest.BoxFaceTouchingStoneEdgesIsHeldAtBothEndsOfTheLine).
+  constexpr double kTouchingGap = 5e-4;
   Vec3 centroid = Vec3::Zero();
   double max_depth = -std::numeric_limits<double>::infinity();
   for (int k = 0; k < n; ++k) {
@@ -284,7 +291,7 @@ void EmitContacts(const CollisionShape& shape, int shape_index, const BoxCandida
       int best = -1;
       double best_area = 0.0, best_dist2 = 0.0;
       for (int k = 0; k < n; ++k) {
-        if (is_chosen(k) || (overlapping_only && !(cands[k].depth >= 0.0))) continue;
+        if (is_chosen(k) || (overlapping_only && !(cands[k].depth >= -kTouchingGap))) continue;
         const double area = area_with(k), dist2 = min_dist2(k);
         if (best < 0 || area > best_area + kAreaTie ||
             (area > best_area - kAreaTie && dist2 > best_dist2)) {
@@ -491,6 +498,7 @@ struct CapsuleSample {
   double g = 0.0;   // gap (m), < 0 overlapping
   double dg = 0.0;  // dg/dt (m)
   Vec3 n_W = Vec3::UnitZ();
+  Vec3 q_W = Vec3::Zero();  // the nearest terrain point (m)
 };
 
 struct CapsuleSegment {
@@ -502,7 +510,7 @@ struct CapsuleSegment {
 
   CapsuleSample At(double t) const {
     const TerrainProximity prox = NearestTerrainPoint(*terrain, a + t * ab, max_distance);
-    return {t, prox.distance - radius, prox.n_W.dot(ab), prox.n_W};
+    return {t, prox.distance - radius, prox.n_W.dot(ab), prox.n_W, prox.p_W};
   }
 };
 
@@ -527,8 +535,19 @@ constexpr double kCapsuleMergeLength = 0.02;
 constexpr double kCapsuleMergeCos = 0.9;  // ... and whose normals are within about 25 degrees
 // Local minima of one capsule kept (the shallowest dropped beyond), and contact candidates.
 constexpr int kMaxCapsuleMinima = 16;
+// Ends of line contacts along planar faces kept (FaceBoundary), the first ones found.
+constexpr int kMaxFaceBoundaries = 4;
 // Each candidate's sphere may add the other terrain features within reach (CollideCapsule).
-constexpr int kMaxCapsulePoints = (kMaxCapsuleMinima + 2) * kMaxFeatureContacts;
+constexpr int kMaxCapsulePoints =
+    (kMaxCapsuleMinima + 2 + kMaxFaceBoundaries) * kMaxFeatureContacts;
+// A line contact: a capsule within this |n . axis| of parallel to a planar face (about 17
+// degrees), and the boundary of its patch located to this length along the segment (m).
+constexpr double kLineContactAxial = 0.3;
+constexpr double kFaceBoundaryLength = 5e-4;
+constexpr int kMaxFaceBoundaryIterations = 10;
+constexpr double kFaceBoundaryInset = 1e-5;  // the analytic boundary's query, inside the face (m)
+// Normals that agree to this (components, and 1 - cosine) count as one face's.
+constexpr double kSameFaceTolerance = 1e-12;
 // The segment is culled against terrain.MaxHeight in chunks of this many sample intervals. One
 // interval per chunk: the tightest cull, which skips most samples of a shank whose lower end is
 // near the ground (measured on rough terrain under random PD targets: 14% fewer ns per step than
@@ -537,10 +556,20 @@ constexpr int kChunkIntervals = 1;
 // A sample interval that may hide a minimum is bisected at most this many times.
 constexpr int kMaxSplits = 3;
 
-// The minimum of g in [lo.t, hi.t], where g'(lo) < 0 < g'(hi): Illinois-type regula falsi on g'
+// How many of n's components vanish (to kSameFaceTolerance): 2 for a planar face of a blocky
+// cell (or a level smooth one), 1 for a blocky edge (its direction), 0 at a corner vertex and,
+// but for a measure-zero set of points, on a curved smooth patch.
+int AxisComponents(const Vec3& n) {
+  const Vec3 a = n.cwiseAbs();
+  return (a.x() < kSameFaceTolerance) + (a.y() < kSameFaceTolerance) + (a.z() < kSameFaceTolerance);
+}
+
+// A minimum of g in [lo.t, hi.t], where g'(lo) < 0 < g'(hi): Illinois-type regula falsi on g'
 // (superlinear at a smooth minimum; a kink of g, where g' jumps, is a root of g' as well), the
-// best sample seen returned.
-CapsuleSample RefineMinimum(const CapsuleSegment& seg, CapsuleSample lo, CapsuleSample hi) {
+// best sample seen returned, and the final bracket in *lo_end, *hi_end (the bracket may hold more
+// than one minimum; the refinement converges to one of them).
+CapsuleSample RefineMinimum(const CapsuleSegment& seg, CapsuleSample lo, CapsuleSample hi,
+                            CapsuleSample* lo_end, CapsuleSample* hi_end) {
   CapsuleSample best = lo.g <= hi.g ? lo : hi;
   double dlo = lo.dg, dhi = hi.dg;  // derivatives as used by the secant (Illinois-halved)
   int side = 0;                     // which end the last iteration moved: -1 lo, +1 hi
@@ -564,6 +593,8 @@ CapsuleSample RefineMinimum(const CapsuleSegment& seg, CapsuleSample lo, Capsule
       side = +1;
     }
   }
+  *lo_end = lo;
+  *hi_end = hi;
   return best;
 }
 
@@ -579,6 +610,13 @@ bool MayHideMinimum(const CapsuleSample& lo, const CapsuleSample& hi, double len
     return false;
   }
   if (0.5 * (lo.g + hi.g - w * length) >= margin) return false;
+  // The nearest feature changes inside, at a blocky feature (an edge's minimum beside another
+  // edge's, a crease between them): g is not smooth there and the interpolant below proves
+  // nothing. (On smooth cells the normal turns continuously, but for creases over concave parts.)
+  if (lo.n_W.dot(hi.n_W) < kCapsuleMergeCos &&
+      (AxisComponents(lo.n_W) > 0 || AxisComponents(hi.n_W) > 0)) {
+    return true;
+  }
   // Hermite derivative on s in [0, 1]: A s^2 + B s + C.
   const double dp = lo.g - hi.g, m0 = lo.dg * w, m1 = hi.dg * w;
   const double a = 6.0 * dp + 3.0 * (m0 + m1), b = -6.0 * dp - 4.0 * m0 - 2.0 * m1;
@@ -607,18 +645,49 @@ struct MinimumScan {
       descending = true;
     } else if (s.dg > kLevelSlope && descending) {
       descending = false;
-      const CapsuleSample m = RefineMinimum(seg, last_descending, s);
-      if (!(m.g < margin)) return;
-      if (num_minima < kMaxCapsuleMinima) {
-        minima[num_minima++] = m;
-        return;
-      }
-      CapsuleSample* shallowest = &minima[0];
-      for (CapsuleSample& other : minima) {
-        if (other.g > shallowest->g) shallowest = &other;
-      }
-      if (m.g < shallowest->g) *shallowest = m;
+      Refine(last_descending, s, kMaxSplits);
     }
+  }
+
+  // The minimum bracketed by [lo, hi] (g'(lo) < 0 < g'(hi)), and any the refinement's final
+  // bracket left out on either side (Hidden). Traced in the stress test on stepping stones: a
+  // shank passing over a stone's top edge beside the pit's other wall, one sample interval held a
+  // shallow minimum on that wall's edge just before the crease where the nearer feature changes,
+  // and past it the deep one on the top edge (gap 0.9 against 0.2 cm); the refinement took the
+  // first, the shank got no contact on the edge and sank 1.6 cm into it within two steps.
+  void Refine(const CapsuleSample& lo, const CapsuleSample& hi, int splits) {
+    CapsuleSample lo_end, hi_end;
+    Keep(RefineMinimum(seg, lo, hi, &lo_end, &hi_end));
+    Hidden(lo, lo_end, splits);
+    Hidden(hi_end, hi, splits);
+  }
+
+  // Minima inside [lo, hi], whose ends' slopes do not bracket one, that MayHideMinimum suspects:
+  // bisected up to `splits` times, each half with a bracket refined.
+  void Hidden(const CapsuleSample& lo, const CapsuleSample& hi, int splits) {
+    if (splits == 0 || !MayHideMinimum(lo, hi, length, margin)) return;
+    const CapsuleSample mid = seg.At(0.5 * (lo.t + hi.t));
+    for (const auto& [l, h] : {std::pair{lo, mid}, std::pair{mid, hi}}) {
+      if (l.dg < -kLevelSlope && h.dg > kLevelSlope) {
+        Refine(l, h, splits - 1);
+      } else {
+        Hidden(l, h, splits - 1);
+      }
+    }
+  }
+
+  // Keeps a refined minimum within the margin, the deepest kMaxCapsuleMinima.
+  void Keep(const CapsuleSample& m) {
+    if (!(m.g < margin)) return;
+    if (num_minima < kMaxCapsuleMinima) {
+      minima[num_minima++] = m;
+      return;
+    }
+    CapsuleSample* shallowest = &minima[0];
+    for (CapsuleSample& other : minima) {
+      if (other.g > shallowest->g) shallowest = &other;
+    }
+    if (m.g < shallowest->g) *shallowest = m;
   }
 
   // Feeds the samples of (lo, hi], hi last.
@@ -632,6 +701,53 @@ struct MinimumScan {
     Feed(hi);
   }
 };
+
+// Whether n is a planar face's normal: along a coordinate axis (to rounding), as
+// NearestTerrainPoint reports it for a point nearest to the top or a wall of a blocky cell or to
+// a level smooth cell (an edge's or a curved patch's normal is not, but for a measure-zero set of
+// points).
+bool IsFaceNormal(const Vec3& n) { return AxisComponents(n) == 2; }
+
+// Whether two samples' nearest points lie on one planar face (the normals agree to rounding; past
+// a face's edge by delta at distance d the normal turns by delta / d).
+bool OnOneFace(const Vec3& n0, const Vec3& n1) { return n0.dot(n1) >= 1.0 - kSameFaceTolerance; }
+
+// The far end of a line contact: `on`'s nearest point lies on a planar face and `off`'s does not
+// (another feature: the face's edge past its corner, or another face). Returns a sample on the
+// face within kFaceBoundaryLength of where the segment leaves the face's region. A capsule lying
+// along a face has a near-constant gap over the face and no interior minimum there (the gap keeps
+// falling towards its other end, or is level), so without this its one contact would be at that
+// end and it could rotate about it into the face at the corner.
+// Where off's nearest point is on a straight edge of the face, the region ends at the plane
+// through that edge perpendicular to the face, whose normal is the in-face part of off's offset
+// from its nearest point: one query just inside it settles the common case; otherwise (a corner
+// vertex, a concave crease, rounding) bisection between the two samples.
+CapsuleSample FaceBoundary(const CapsuleSegment& seg, double length, CapsuleSample on,
+                           CapsuleSample off) {
+  const Vec3 offset = seg.a + off.t * seg.ab - off.q_W;
+  const Vec3 across = offset - offset.dot(on.n_W) * on.n_W;  // in the face, away from it
+  const double rate = seg.ab.dot(across);
+  if (std::abs(rate) > 0.0) {
+    double t = (off.q_W - seg.a).dot(across) / rate;
+    t += (on.t < off.t ? -1.0 : 1.0) * kFaceBoundaryInset / length;  // onto the face's side
+    if ((t - on.t) * (off.t - t) > 0.0) {
+      const CapsuleSample s = seg.At(t);
+      if (OnOneFace(s.n_W, on.n_W)) return s;
+      off = s;
+    }
+  }
+  for (int it = 0;
+       it < kMaxFaceBoundaryIterations && std::abs(off.t - on.t) * length > kFaceBoundaryLength;
+       ++it) {
+    const CapsuleSample mid = seg.At(0.5 * (on.t + off.t));
+    if (OnOneFace(mid.n_W, on.n_W)) {
+      on = mid;
+    } else {
+      off = mid;
+    }
+  }
+  return on;
+}
 
 // A contact candidate of a capsule.
 struct CapsulePoint {
@@ -702,7 +818,8 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
     const int count = NearestTerrainFeatures(terrain, seg.a + m.t * seg.ab, r + margin, &features);
     for (int f = 0; f < count; ++f) {
       if (features[f].n_W.dot(m.n_W) >= kCapsuleMergeCos) continue;  // the sample's own
-      add_candidate({m.t, features[f].distance - r, features[f].n_W.dot(seg.ab), features[f].n_W});
+      add_candidate({m.t, features[f].distance - r, features[f].n_W.dot(seg.ab), features[f].n_W,
+                     features[f].p_W});
     }
   };
 
@@ -712,6 +829,18 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
   // sampled) become contact candidates.
   if (!X_WS.p.allFinite() || !axis.allFinite()) return;
   MinimumScan scan{seg, length, margin, false, CapsuleSample{}, {}, 0};
+  // Line contacts' far ends between consecutive samples s0, s1 (FaceBoundary): where one lies on
+  // a planar face within the margin, nearly parallel to it, and the other's nearest feature is
+  // different.
+  std::array<CapsuleSample, kMaxFaceBoundaries> boundaries;
+  int num_boundaries = 0;
+  const auto face_boundary = [&](const CapsuleSample& on, const CapsuleSample& off) {
+    if (num_boundaries == kMaxFaceBoundaries || !(on.g < margin) || !IsFaceNormal(on.n_W) ||
+        OnOneFace(off.n_W, on.n_W) || !(std::abs(on.n_W.dot(axis)) < kLineContactAxial)) {
+      return;
+    }
+    boundaries[num_boundaries++] = FaceBoundary(seg, length, on, off);
+  };
   if (terrain.min_height() == terrain.max_height()) {
     // Level terrain: g(t) is linear, so the scan would find no interior minimum; the ends carry
     // the contacts.
@@ -738,6 +867,8 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
         const CapsuleSample s = seg.At(t_at(k));
         if (have_previous) {
           scan.Interval(previous, s, kMaxSplits);
+          face_boundary(previous, s);
+          face_boundary(s, previous);
         } else {
           scan.Feed(s);
         }
@@ -748,6 +879,7 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
     }
   }
   for (int k = 0; k < scan.num_minima; ++k) add_sample(scan.minima[k]);
+  for (int k = 0; k < num_boundaries; ++k) add_sample(boundaries[k]);
 
   // Deepest first, merged along the segment.
   std::array<int, kMaxContactsPerShape> chosen;

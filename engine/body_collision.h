@@ -12,16 +12,24 @@
 // true terrain surface (bilinear smooth patches, blocky tops and vertical walls, border
 // continued: the surface the feet see), whose outward normal n also gives the exact slope
 // g'(t) = n . (b - a).
-//   1. Scan: g and g' at an even number of equally spaced t, spacing no coarser than
-//      min(cell_size / 4, r) (at least both ends and the middle), in chunks of 4 intervals; a
-//      chunk whose AABB is clear of terrain.MaxHeight by the margin is skipped. An interval whose
-//      cubic Hermite interpolant of (g, g') has a hidden stationary point that may dip below the
-//      margin (a bump narrower than the spacing) is bisected, up to 3 times.
+//   1. Scan: g and g' at an even number of equally spaced t, spacing no coarser than half a cell
+//      (at least both ends and the middle); an interval whose AABB is clear of terrain.MaxHeight
+//      by the margin is skipped. An interval that may dip below the margin (by the 1-Lipschitz
+//      bound) although its ends' slopes have one sign is bisected, up to 3 times, when its cubic
+//      Hermite interpolant of (g, g') has a hidden stationary point (a bump narrower than the
+//      spacing) or its ends' nearest features differ (normals more than about 25 degrees apart:
+//      a crease of g between two edges hides a minimum from the interpolant).
 //   2. Local minima: between the last sample where g descends and the next where it rises, the
 //      minimum is refined by a safeguarded (Illinois) regula falsi on g' (at most 12 more distance
-//      queries; a kink of g, where g' jumps, is found the same way).
-//   3. Contact points: each minimum and each end with g < margin. A sphere p(t)'s deepest point
-//      p(t) - r n is used where it lies on the capsule's surface (a smooth interior minimum,
+//      queries; a kink of g, where g' jumps, is found the same way). A bracket can hold two (one
+//      on each of two edges, a crease between them): the parts of it the refinement's final
+//      bracket left out are examined as in 1.
+//   3. Contact points: each minimum and each end with g < margin, and each far end of a line
+//      contact: where the segment, within about 17 degrees of parallel to a planar face (a blocky
+//      top or wall) and within the margin of it, leaves the face's region (bisected between a
+//      sample on the face and the next off it, to 0.5 mm). A capsule lying along a wall past its
+//      corner otherwise rests on one end only and rotates into the corner. A sphere p(t)'s deepest
+//      point p(t) - r n is used where it lies on the capsule's surface (a smooth interior minimum,
 //      n . axis = 0, or an end where g rises into the segment); otherwise (an end where g
 //      descends into the segment, kept only while n points into the capsule so that a capsule
 //      lying on flat ground rests on both ends; or a kink with the axis inside the terrain) the
@@ -63,9 +71,10 @@
 //      candidate, the box edge's closest point to the segment, depth = the overlap.
 //   3. Reduction: candidates closer than 1 mm with similar normals merge (deepest kept); then at
 //      most kMaxContactsPerShape chosen for a large support polygon (deepest, farthest, largest
-//      triangle, largest quadrilateral), from the overlapping candidates first and then from the
-//      rest (a box face across stone edges overlaps along a line, and gaps beyond it would span a
-//      larger polygon), so a resting box gets its corners, plus up to 4 more,
+//      triangle, largest quadrilateral), from the overlapping or touching (gap below 0.5 mm)
+//      candidates first and then from the rest (a box face across stone edges overlaps or rests
+//      along a line, and gaps beyond it would span a larger polygon), so a resting box gets its
+//      corners, plus up to 4 more,
 //      deepest first, whose normals differ from all chosen (a box against a wall and a top).
 // Never allocates.
 //

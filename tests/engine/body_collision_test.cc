@@ -13,6 +13,7 @@
 #include <random>
 #include <vector>
 
+#include "engine/foot_collision.h"
 #include "engine/kinematics.h"
 #include "robots/anymal_c.h"
 #include "terrains/generators.h"
@@ -199,6 +200,43 @@ Heightfield Stone(double x0, double x1, double y0, double y1) {
       Interpolation::kBlocky);
 }
 
+// The base box falling at 1.4 m/s and rolling at 2.4 rad/s onto stepping stones (seed 3, difficulty
+// 1), its bottom face resting on the stones' top edges along y = 1.8 from x = 5.99 to 7.05 at gaps
+// of 2e-5 m or less (as the position correction leaves a resting face), the state traced in the
+// spread stress test. Taken for gaps like the speculative candidates centimetres off the edges
+// (its margin here: 4.1 cm), those spanned the larger polygon, the line was held at one end only
+// and the box rotated about it 1.7 cm into the stones within two steps. The touching contacts must
+// hold both ends of the line.
+TEST(BodyCollisionTest, BoxFaceTouchingStoneEdgesIsHeldAtBothEndsOfTheLine) {
+  terrains::GeneratorParams params;
+  params.difficulty = 1.0;
+  params.seed = 3;
+  const Heightfield stones = terrains::Generate(terrains::TerrainType::kSteppingStones, params);
+  const Model model = ModelWith({robots::AnymalC().collision_shapes[0]});
+  ASSERT_EQ(model.collision_shapes[0].type, CollisionShape::Type::kBox);
+  Data data(model);
+  data.X_WB[0] = Pose(Eigen::Quaterniond(0.97773330078401255, -0.19741858791475106,
+                                         0.014090595198520933, 0.06974918501815347)
+                          .normalized()
+                          .toRotationMatrix(),
+                      Vec3(6.5126681372205564, 1.8911492891852744, 0.059291719704294241));
+  data.v_body[0].lin = Vec3(-0.34746474448778225, 0.37830166410888671, -1.3035077194053823);
+  data.v_body[0].ang = Vec3(-0.5477280316084403, -2.3323535041148631, -0.66039959126682346);
+  ContactSet cs;
+  CollideBodies(model, stones, data, &cs);
+  double touching_lo = 1e30, touching_hi = -1e30;  // along the edge y = 1.8
+  for (int k = 0; k < cs.count; ++k) {
+    const Contact& c = cs.contacts[k];
+    std::printf("box face touching stone edges: p (%.4f, %.4f, %.4f) depth %.5f\n", c.p_W.x(),
+                c.p_W.y(), c.p_W.z(), c.depth);
+    if (!(c.depth > -1e-4) || std::abs(c.p_W.y() - 1.8) > 1e-3) continue;
+    touching_lo = std::min(touching_lo, c.p_W.x());
+    touching_hi = std::max(touching_hi, c.p_W.x());
+  }
+  EXPECT_LT(touching_lo, 6.0);
+  EXPECT_GT(touching_hi, 7.04);
+}
+
 // A level box lowered 1 cm onto a stone smaller than its bottom face, under its middle: no box
 // corner or edge reaches the stone, only the stone's top edges poke into the bottom face. Its
 // contacts are the stone's four top corners, 1 cm deep, normal up.
@@ -355,6 +393,92 @@ TEST(BodyCollisionTest, CapsuleOverAStepCornerGetsBothEdges) {
   }
   EXPECT_TRUE(along_y_edge);
   EXPECT_TRUE(along_x_edge);
+}
+
+// A shank capsule (r = 1.75 cm) lying nearly parallel along a stepping stone's vertical wall
+// (x = 0.1, normal +x), the geometry traced in the spread stress test on stepping stones: it
+// touches the wall at its upper end and runs 6 cm past the wall's corner (y = 0.1), the gap
+// growing by 0.4 mm to the corner. The gap falls monotonically towards the upper end, so the scan
+// has no interior minimum and the lower end's nearest feature, the corner edge, faces away from
+// the capsule: its one contact was the upper end, the shank (knee at 26-30 rad/s) rotated about
+// it and swept 2.2 cm into the wall at the corner within the step. The line contact's far end,
+// where the segment leaves the wall's region, must be a contact too, at the gap there.
+TEST(BodyCollisionTest, CapsuleAlongAStoneWallPastItsCornerIsSupportedAtTheCorner) {
+  const double r = 0.0175, wall = 0.1, corner = 0.1;
+  const Vec3 a(wall + r + 0.0005, corner + 0.06, 0.0);  // past the corner, lower end
+  const Vec3 b(wall + r, corner - 0.18, 0.014);         // on the wall, touching
+  const Model model = ModelWith({Capsule(r, 0.5 * (b - a).norm(), Transform::Identity())});
+  const ContactSet cs = Collide(model, Stone(-0.5, wall, -0.5, corner), CapsulePose(a, b));
+  // The gap along the wall: linear from 0 at b to 0.5 mm at a (the capsule's axis offset).
+  const double corner_gap = 0.0005 * (corner - b.y()) / (a.y() - b.y());
+  bool at_upper_end = false, at_corner = false;
+  for (int k = 0; k < cs.count; ++k) {
+    const Contact& c = cs.contacts[k];
+    std::printf(
+        "capsule along a stone wall: p (%.4f, %.4f, %.4f) n (%.3f, %.3f, %.3f) depth %.5f\n",
+        c.p_W.x(), c.p_W.y(), c.p_W.z(), c.n_W.x(), c.n_W.y(), c.n_W.z(), c.depth);
+    if ((c.n_W - Vec3::UnitX()).norm() > kTol) continue;
+    at_upper_end = at_upper_end || (std::abs(c.p_W.y() - b.y()) < 1e-3 && std::abs(c.depth) < kTol);
+    if (std::abs(c.p_W.y() - corner) < 1e-3) {
+      at_corner = true;
+      EXPECT_NEAR(c.p_W.x(), wall + corner_gap, 1e-5);  // the capsule's point
+      EXPECT_NEAR(c.depth, -corner_gap, 1e-5);
+    }
+  }
+  EXPECT_TRUE(at_upper_end);
+  EXPECT_TRUE(at_corner);
+}
+
+// Shank capsules (r = 1.75 cm) rising over a block's top edge along y (x = const) right beside a
+// top edge along x, the poses traced in the spread stress test: on stepping stones (seed 3,
+// difficulty 1) in the pit beside a stone, over the edge x = 3.0 next to the pit's wall y = 3.6,
+// and on obstacles past a block's corner (x = 5.0, y = 4.1). One sample interval holds two local
+// minima of the gap, one on each edge, with the crease where the nearer edge changes between
+// them. On the stones the refinement converged to the shallow one (0.9 cm against 0.2 cm) and
+// the shank sank 1.6 cm into the other edge within two steps; on the obstacles the minimum on
+// the x = 5.0 edge lay in the next interval, whose ends' slopes and cubic interpolant showed no
+// minimum (the crease hides it), and the shank, at 22 rad/s, sank 1.4 cm into that edge. The
+// contacts must hold the y-direction edge's least gap (brute force over 20001 points of the
+// segment, those whose nearest feature is that edge: normal in the xz plane, tilted).
+TEST(BodyCollisionTest, CapsuleOverABlockEdgeBesideAnotherEdgeGetsBothMinima) {
+  struct Traced {
+    terrains::TerrainType type;
+    Vec3 a, b;
+  };
+  const Traced traced[] = {
+      {terrains::TerrainType::kSteppingStones,
+       Vec3(2.9042409427720246, 3.6373226711186852, -0.03848152397627063),
+       Vec3(3.1037149630159027, 3.603308030556013, 0.090565442183872025)},
+      {terrains::TerrainType::kObstacles,
+       Vec3(5.1186763725332725, 4.1318830270547346, -0.065001461003225777),
+       Vec3(4.9281245324021512, 4.1051622999222745, 0.078441904002465854)},
+  };
+  const double r = 0.0175;
+  for (const Traced& tr : traced) {
+    terrains::GeneratorParams params;
+    params.difficulty = 1.0;
+    params.seed = 3;
+    const Heightfield terrain = terrains::Generate(tr.type, params);
+    const auto on_edge = [](const Vec3& n) {
+      return std::abs(n.x()) > 0.3 && std::abs(n.y()) < 1e-9 && n.z() > 0.3;
+    };
+    double edge_gap = 1e30;
+    for (int k = 0; k <= 20000; ++k) {
+      const TerrainProximity prox =
+          NearestTerrainPoint(terrain, tr.a + (k / 20000.0) * (tr.b - tr.a), 0.1);
+      if (on_edge(prox.n_W)) edge_gap = std::min(edge_gap, prox.distance - r);
+    }
+    ASSERT_LT(edge_gap, 0.003) << terrains::TerrainTypeName(tr.type);
+    const Model model = ModelWith({Capsule(r, 0.5 * (tr.b - tr.a).norm(), Transform::Identity())});
+    const ContactSet cs = Collide(model, terrain, CapsulePose(tr.a, tr.b));
+    double edge_depth = -1e30;
+    for (int k = 0; k < cs.count; ++k) {
+      if (on_edge(cs.contacts[k].n_W)) edge_depth = std::max(edge_depth, cs.contacts[k].depth);
+    }
+    std::printf("capsule over a block edge (%s): edge gap %.5f m, its contact's depth %.5f m\n",
+                std::string(terrains::TerrainTypeName(tr.type)).c_str(), edge_gap, edge_depth);
+    EXPECT_NEAR(edge_depth, -edge_gap, 1e-6) << terrains::TerrainTypeName(tr.type);
+  }
 }
 
 // The base box rolled ~16 degrees lying across the top edges (y = 0.3) of three stepping stones,

@@ -277,7 +277,7 @@ void StressOnTerrain(const Model& model, terrains::TerrainType type, Spawn spawn
 // Check 5: 100k steps on each terrain type at difficulty 1 with random PD targets within the
 // joint limits, resampled every 20 ms: no NaN or Inf, penetration below 2 cm, kinetic energy
 // bounded. A robot that falls over (or wanders 3 m away) is put back standing at the centre.
-// Last measured (Release): deepest penetration 0.08-0.84 cm, kinetic energy at most 156 J. Until
+// Last measured (Release): deepest penetration 0.08-0.81 cm, kinetic energy at most 156 J. Until
 // Step detected contacts again for shapes that the step's own impulses speed up beyond their
 // detection margin (ContactsOutrunWithinTheStepAreDetectedAgain) it was 1.41-1.93 cm, on six of
 // the nine terrains the same event, a foot at step 28229 on the flat spawn platform before the
@@ -294,9 +294,16 @@ TEST(ContactTest, StressOnEveryTerrain) {
 // Check 5 again with the robot put back at random clear spots over the tile (+-2.5 m from the
 // centre, at most 1 mm of overlap when placed, 3.6 m wander limit), so that it falls on the
 // stairs, stones and obstacles themselves. Last measured (Release): deepest penetration
-// 0.09-1.20 cm, kinetic energy at most 311 J (1.33-1.89 cm before the second detection, and
+// 0.09-1.39 cm, kinetic energy at most 319 J (1.33-1.89 cm before the second detection, and
 // 2.3 cm on stairs_down with an unrelated solver change: a foot flung 8 cm within one step by the
-// base box's impact on a tread, into a riser). The holes it found: 3.5 cm with the base box yawed
+// base box's impact on a tread, into a riser). The holes it found: 2.2 cm for a shank lying along
+// a stone's wall past its corner, resting on one end only
+// (BodyCollisionTest.CapsuleAlongAStoneWallPastItsCornerIsSupportedAtTheCorner), 1.7 cm for the
+// base box resting on stone edges and held at one end of the line
+// (BodyCollisionTest.BoxFaceTouchingStoneEdgesIsHeldAtBothEndsOfTheLine) and 1.4-1.6 cm for
+// shanks over one block edge beside another, the deeper edge's minimum missed
+// (BodyCollisionTest.CapsuleOverABlockEdgeBesideAnotherEdgeGetsBothMinima), all three exposed by
+// rounding changes in the solver that moved the trajectories; 3.5 cm with the base box yawed
 // against an obstacle's wall (no contact for 8 steps; fixed by the edge-edge axes,
 // engine/body_collision.h); 3.9-4.7 cm for a foot in a 10 cm slot beside a stone, thrown into
 // one wall by the position correction's singular solve with the other wall
