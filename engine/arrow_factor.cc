@@ -54,6 +54,7 @@ bool FactorMassMatrix(const MatV& M, const VecJ& joint_diag, ArrowFactor* factor
     for (int r = 0; r < 6; ++r) factor->B_D_inv[l].row(r) = lanes::Lane(BD[r], l).transpose();
   }
   factor->schur.compute(S);
+  factor->schur_inv_diag = factor->schur.matrixLLT().diagonal().cwiseInverse();
   return factor->schur.info() == Eigen::Success;
 }
 
@@ -62,8 +63,21 @@ VecV SolveMassMatrix(const ArrowFactor& factor, const VecV& r) {
   for (int l = 0; l < kNumLegs; ++l) {
     rb.noalias() -= factor.B_D_inv[l] * r.segment<3>(6 + kJointsPerLeg * l);
   }
+  // x_b = S^-1 rb = L^-T L^-1 rb, with the reciprocal diagonal (Eigen's LLT solve divides; this
+  // is on every step's path several times).
+  const Mat6& L = factor.schur.matrixLLT();  // L in its lower triangle
+  const Vec6& inv = factor.schur_inv_diag;
   VecV x;
-  x.head<6>() = factor.schur.solve(rb);
+  for (int i = 0; i < 6; ++i) {
+    double y = rb[i];
+    for (int k = 0; k < i; ++k) y -= L(i, k) * rb[k];
+    rb[i] = y * inv[i];
+  }
+  for (int i = 5; i >= 0; --i) {
+    double y = rb[i];
+    for (int k = i + 1; k < 6; ++k) y -= L(k, i) * x[k];
+    x[i] = y * inv[i];
+  }
   for (int l = 0; l < kNumLegs; ++l) {
     const int o = 6 + kJointsPerLeg * l;
     // x_l = D_l^-1 r_l - (B_l D_l^-1)^T x_b, since D_l is symmetric.

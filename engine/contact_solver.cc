@@ -37,12 +37,12 @@ void FinishBlock(const ArrowFactor& factor, const VecV& v_free, ConstraintBlock*
     blk->K.setZero();
   }
   // W = L^-1 Y^T by forward substitution (fixed size; Eigen's triangular solve dispatches to its
-  // general blocked kernel here).
-  const Mat6 L = factor.schur.matrixL();
+  // general blocked kernel here). The lower triangle of matrixLLT() is L.
+  const Mat6& L = factor.schur.matrixLLT();
   for (int r = 0; r < 6; ++r) {
     Eigen::Matrix<double, 1, 3> row = Y.col(r).transpose();
     for (int k = 0; k < r; ++k) row -= L(r, k) * blk->W.row(k);
-    blk->W.row(r) = row / L(r, r);
+    blk->W.row(r) = row * factor.schur_inv_diag[r];
   }
   blk->G.noalias() = blk->W.transpose() * blk->W;
   if (blk->leg >= 0) blk->G.noalias() += blk->K * blk->Jl.transpose();

@@ -23,6 +23,7 @@ struct ArrowFactor {
   std::array<Mat3, kNumLegs> D_inv;                           // D_l^-1
   std::array<Eigen::Matrix<double, 6, 3>, kNumLegs> B_D_inv;  // B_l D_l^-1
   Eigen::LLT<Mat6> schur;                                     // Cholesky of S
+  Vec6 schur_inv_diag;  // 1 / L_ii of its factor L (for forward substitutions)
 };
 
 /// Aligned to a cache line: with -march=native, Eigen's vectorised kernels on fixed-size members
