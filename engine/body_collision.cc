@@ -524,9 +524,11 @@ constexpr int kMaxCapsuleIntervals = 1024;
 // plane has no interior minimum (its two ends carry its contacts).
 constexpr double kLevelSlope = 1e-9;
 // Refinement of a bracketed minimum: at most this many evaluations, stopping once the
-// first-order bound |g'| (bracket width) on the gap error falls below kRefineTolerance (m).
+// first-order bound |g'| (bracket width) on the gap error falls below kRefineTolerance (m):
+// 0.1 um, far below anything the contact solve resolves (1e-9 took 6.3 queries per refinement on
+// the rough bench, this 5.7; rough fixed-work wall time 0.966).
 constexpr int kMaxRefineIterations = 12;
-constexpr double kRefineTolerance = 1e-9;
+constexpr double kRefineTolerance = 1e-7;
 // An interior minimum with |n . axis| up to this is a smooth one: its sphere point p(t) - r n
 // lies on the capsule's surface (to r (1 - cos) < 1e-10 m).
 constexpr double kExposedAxial = 1e-4;

@@ -294,7 +294,7 @@ TEST(ContactTest, StressOnEveryTerrain) {
 // Check 5 again with the robot put back at random clear spots over the tile (+-2.5 m from the
 // centre, at most 1 mm of overlap when placed, 3.6 m wander limit), so that it falls on the
 // stairs, stones and obstacles themselves. Last measured (Release): deepest penetration
-// 0.09-1.39 cm, kinetic energy at most 397 J (1.33-1.89 cm before the second detection, and
+// 0.09-0.98 cm, kinetic energy at most 343 J (1.33-1.89 cm before the second detection, and
 // 2.3 cm on stairs_down with an unrelated solver change: a foot flung 8 cm within one step by the
 // base box's impact on a tread, into a riser). The holes it found: 2.2 cm for a shank lying along
 // a stone's wall past its corner, resting on one end only
