@@ -90,8 +90,55 @@ std::mutex& ParseMutex() {
   return mutex;
 }
 
+// Elements nested deeper than this are refused before parsing: TinyXML parses recursively, and
+// a file of a few hundred thousand nested elements overflows the stack (a URDF nests 4 deep).
+constexpr int kMaxXmlDepth = 256;
+
+// Whether the elements of `xml` nest deeper than `limit`: a scan of the tags (comments, CDATA,
+// declarations and quoted attribute values skipped), which stops at the first level past it.
+bool NestsDeeperThan(const std::string& xml, int limit) {
+  int depth = 0;
+  std::size_t i = 0;
+  const auto skip_past = [&](const char* end) {
+    const std::size_t k = xml.find(end, i);
+    i = k == std::string::npos ? xml.size() : k + std::strlen(end);
+  };
+  while ((i = xml.find('<', i)) != std::string::npos) {
+    if (xml.compare(i, 4, "<!--") == 0) {
+      skip_past("-->");
+    } else if (xml.compare(i, 9, "<![CDATA[") == 0) {
+      skip_past("]]>");
+    } else if (xml.compare(i, 2, "<?") == 0) {
+      skip_past("?>");
+    } else if (xml.compare(i, 2, "<!") == 0 || xml.compare(i, 2, "</") == 0) {
+      if (xml[i + 1] == '/') --depth;
+      skip_past(">");
+    } else {  // an opening tag, up to its '>' outside quotes
+      char quote = 0;
+      std::size_t k = i + 1;
+      for (; k < xml.size(); ++k) {
+        const char c = xml[k];
+        if (quote != 0) {
+          if (c == quote) quote = 0;
+        } else if (c == '"' || c == '\'') {
+          quote = c;
+        } else if (c == '>') {
+          break;
+        }
+      }
+      if (k < xml.size() && xml[k - 1] != '/' && ++depth > limit) return true;
+      i = k + 1;
+    }
+  }
+  return false;
+}
+
 // Well-formedness first (TinyXML, which urdfdom uses underneath, gives the line), then urdfdom.
 urdf::ModelInterfaceSharedPtr Parse(const std::string& xml, const std::string& source) {
+  if (NestsDeeperThan(xml, kMaxXmlDepth)) {
+    Fail(source, "elements nested more than " + std::to_string(kMaxXmlDepth) +
+                     " deep: not a URDF (and too deep to parse)");
+  }
   TiXmlDocument doc;
   doc.Parse(xml.c_str());
   if (doc.Error()) {

@@ -4,7 +4,9 @@
 #pragma once
 
 #include <fstream>
+#include <memory>
 #include <string>
+#include <vector>
 
 namespace springbok::terrains {
 
@@ -14,5 +16,30 @@ std::ofstream OpenAtomic(const std::string& path);
 /// Flushes and closes `out` (opened by OpenAtomic(path)) and renames `path`.tmp over `path`;
 /// removes the temporary and throws std::runtime_error naming the path on failure.
 void CommitAtomic(std::ofstream* out, const std::string& path);
+
+/// A set of files replaced together: each is written to `path`.tmp (opened at once, so that an
+/// unwritable location fails before any work), and Commit() renames them into place only after
+/// all were written. A failure before the renames leaves every previous file as it was; the
+/// temporaries of an uncommitted set are removed on destruction.
+class AtomicFiles {
+ public:
+  AtomicFiles() = default;
+  AtomicFiles(const AtomicFiles&) = delete;
+  AtomicFiles& operator=(const AtomicFiles&) = delete;
+  ~AtomicFiles();
+
+  /// Opens `path`.tmp (OpenAtomic) and returns its stream, valid until Commit().
+  std::ofstream& Open(const std::string& path);
+  /// Flushes and closes every file, then renames each over its path; throws
+  /// std::runtime_error naming the file on the first failure.
+  void Commit();
+
+ private:
+  struct File {
+    std::string path;
+    std::ofstream out;
+  };
+  std::vector<std::unique_ptr<File>> files_;
+};
 
 }  // namespace springbok::terrains

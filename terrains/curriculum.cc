@@ -11,7 +11,7 @@
 namespace springbok::terrains {
 namespace {
 
-[[noreturn]] void Fail(const char* key, const std::string& value, const char* rule) {
+[[noreturn]] void Fail(const char* key, const std::string& value, const std::string& rule) {
   throw std::invalid_argument(std::string("curriculum: ") + key + "=" + value + " " + rule);
 }
 
@@ -27,6 +27,18 @@ CurriculumParams Validated(CurriculumParams p) {
   }
   if (!(p.border >= 0.0) || !std::isfinite(p.border)) {
     Fail("border", std::to_string(p.border), "must be finite and >= 0");
+  }
+  // The grid's vertex count, in doubles (a typo in a size must not overflow or exhaust memory).
+  const double tile = std::round(p.tile_size / p.cell_size),
+               border = std::round(p.border / p.cell_size);
+  const double vertices = (static_cast<double>(p.columns.size()) * tile + 2.0 * border + 1.0) *
+                          (static_cast<double>(p.num_rows) * tile + 2.0 * border + 1.0);
+  if (!(vertices <= kMaxHeightfieldVertices)) {
+    Fail("tile_size", std::to_string(p.tile_size),
+         "with cell_size " + std::to_string(p.cell_size) + ", border " + std::to_string(p.border) +
+             " and " + std::to_string(p.num_rows) + " x " + std::to_string(p.columns.size()) +
+             " tiles gives " + std::to_string(vertices) + " heightfield vertices, more than " +
+             std::to_string(kMaxHeightfieldVertices));
   }
   if (p.max_init_row < 0) Fail("max_init_row", std::to_string(p.max_init_row), "must be >= 0");
   p.max_init_row = std::min(p.max_init_row, p.num_rows - 1);

@@ -155,6 +155,11 @@ void ValidateParams(const GeneratorParams& p) {
   if (!std::isfinite(p.size_y) || !(p.size_y >= 2.0 * p.cell_size)) {
     fail("size_y", p.size_y, "must be finite and at least 2 cells");
   }
+  const double vertices =
+      (std::round(p.size_x / p.cell_size) + 1.0) * (std::round(p.size_y / p.cell_size) + 1.0);
+  if (!(vertices <= kMaxHeightfieldVertices)) {
+    fail("size_x * size_y / cell_size^2", vertices, "is more vertices than the limit of 2^27");
+  }
   if (!(p.difficulty >= 0.0 && p.difficulty <= 1.0)) {
     fail("difficulty", p.difficulty, "must be in [0, 1]");
   }

@@ -27,6 +27,10 @@
 
 namespace springbok::terrains {
 
+/// The most vertices a generated heightfield or curriculum grid may have (2^27: about 1.2 GB of
+/// heights and modes), so that a mistyped size is an error rather than an allocation failure.
+inline constexpr double kMaxHeightfieldVertices = 134217728.0;
+
 /// How a cell's surface is interpolated from the grid heights.
 enum class Interpolation : std::uint8_t {
   kSmooth = 0,  ///< bilinear between the cell's four corner vertices
@@ -134,4 +138,3 @@ class Heightfield {
 };
 
 }  // namespace springbok::terrains
-

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -20,6 +21,8 @@
 
 namespace springbok::tools {
 namespace {
+
+namespace fs = std::filesystem;
 
 std::vector<double> ParseNumbers(const std::string& text, const std::string& what) {
   std::vector<double> v;
@@ -90,7 +93,11 @@ env::EnvConfig EvaluationTask(const ppo::LoadedPolicy& loaded, const EvalOptions
   // The policy's own input size says whether it observes the height scan (a policy saved before
   // the scan existed has no such key in its metadata, and its task's preset may now turn it on).
   c.observation.height_scan = loaded.policy.config.privileged_dim > env::kPrivilegedDim;
-  if (!o.config_file.empty()) c = env::LoadEnvConfig(o.config_file, c);
+  if (!o.config_file.empty()) {  // a task's keys, or a training configuration (its run's own)
+    TrainConfig base = DefaultTrainConfig(c.task);
+    base.env = c;
+    c = LoadTrainConfig(o.config_file, base).env;
+  }
   if (o.episode_length > 0.0) c.termination.episode_length_s = o.episode_length;
   if (!o.terrain.empty()) {
     try {
@@ -129,6 +136,9 @@ std::vector<robots::CamDesign> CollectDesigns(const EvalOptions& o, const env::E
       if (line.empty() || line.rfind("qbar", 0) == 0) continue;  // blank, comment or header
       designs.push_back(ParseDesign(line, task, o.designs_file + ":" + std::to_string(n)));
     }
+    if (designs.size() == o.designs.size()) {
+      throw std::invalid_argument("--designs-file: no design in '" + o.designs_file + "'");
+    }
   }
   // Uniform over the design box, rejected until feasible, from a seeded counter-based stream.
   for (int k = 0, draw = 0; k < o.random_designs; ++k) {
@@ -160,11 +170,23 @@ std::string Num(double x) {
 
 std::string JsonNum(double x) { return std::isfinite(x) ? Num(x) : "null"; }
 
-void WriteOutputs(const std::string& prefix, const std::vector<design::DesignEvaluation>& results) {
+// The three result files of `prefix`, opened (as temporaries) before the evaluation runs.
+struct EvalOutputs {
+  explicit EvalOutputs(const std::string& prefix)
+      : episodes(files.Open(prefix + "_episodes.csv")),
+        summary(files.Open(prefix + "_summary.csv")),
+        json(files.Open(prefix + "_summary.json")) {}
+  terrains::AtomicFiles files;
+  std::ofstream& episodes;
+  std::ofstream& summary;
+  std::ofstream& json;
+};
+
+// Writes the results and replaces the three files together.
+void WriteOutputs(EvalOutputs* out, const std::vector<design::DesignEvaluation>& results) {
   const auto& names = design::EvaluationMetricNames();
   {
-    const std::string path = prefix + "_episodes.csv";
-    std::ofstream f = terrains::OpenAtomic(path);
+    std::ofstream& f = out->episodes;
     f << "design,qbar,a,b,phi0,episode";
     for (const auto& n : names) f << ',' << n;
     f << '\n';
@@ -177,11 +199,9 @@ void WriteOutputs(const std::string& prefix, const std::vector<design::DesignEva
         f << '\n';
       }
     }
-    terrains::CommitAtomic(&f, path);
   }
   {
-    const std::string path = prefix + "_summary.csv";
-    std::ofstream f = terrains::OpenAtomic(path);
+    std::ofstream& f = out->summary;
     f << "design,qbar,a,b,phi0,episodes";
     for (const auto& n : names) f << ',' << n << ',' << n << "_se";
     f << '\n';
@@ -194,11 +214,9 @@ void WriteOutputs(const std::string& prefix, const std::vector<design::DesignEva
       }
       f << '\n';
     }
-    terrains::CommitAtomic(&f, path);
   }
   {
-    const std::string path = prefix + "_summary.json";
-    std::ofstream f = terrains::OpenAtomic(path);
+    std::ofstream& f = out->json;
     f << "{\"designs\": [\n";
     for (std::size_t k = 0; k < results.size(); ++k) {
       const auto& r = results[k];
@@ -215,8 +233,8 @@ void WriteOutputs(const std::string& prefix, const std::vector<design::DesignEva
       f << "}}" << (k + 1 < results.size() ? "," : "") << '\n';
     }
     f << "]}\n";
-    terrains::CommitAtomic(&f, path);
   }
+  out->files.Commit();
 }
 
 }  // namespace
@@ -252,7 +270,9 @@ CLI::App* AddEvalCommand(CLI::App& app, EvalOptions* o) {
   cmd->add_option("--terrain", o->terrain,
                   "only this terrain type's column (flat, rough, hills, slope_up, slope_down, "
                   "stairs_up, stairs_down, stepping_stones, obstacles)");
-  cmd->add_option("--seed", o->seed, "environment seed")->capture_default_str();
+  cmd->add_option("--seed", o->seed, "environment seed")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd->add_option("--threads", o->threads, "threads (0: all)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--out", o->out, "output prefix")->capture_default_str();
   cmd->add_flag("--skip-infeasible", o->skip_infeasible,
@@ -261,6 +281,18 @@ CLI::App* AddEvalCommand(CLI::App& app, EvalOptions* o) {
 }
 
 int RunEval(const EvalOptions& o) {
+  if (!(o.episode_length >= 0.0 && o.episode_length <= env::kMaxEpisodeLength)) {
+    throw std::invalid_argument("--episode-length: " + Num(o.episode_length) + " s is not in [0, " +
+                                Num(env::kMaxEpisodeLength) + "] (0 keeps the task's)");
+  }
+  if (!(o.command_period >= 0.0 && std::isfinite(o.command_period))) {
+    throw std::invalid_argument("--command-period: " + Num(o.command_period) +
+                                " s is not finite and >= 0");
+  }
+  if (o.threads < 0 || o.threads > env::kMaxThreads) {
+    throw std::invalid_argument("--threads: " + std::to_string(o.threads) + " is not in [0, " +
+                                std::to_string(env::kMaxThreads) + "]");
+  }
   const ppo::LoadedPolicy loaded = ppo::LoadPolicy(o.policy);
   const env::EnvConfig task = EvaluationTask(loaded, o);
   std::vector<robots::CamDesign> designs = CollectDesigns(o, task);
@@ -292,6 +324,10 @@ int RunEval(const EvalOptions& o) {
     config.command = {c[0], c[1], c[2]};
   }
   design::CheckDesigns(task, designs);
+  if (o.out.empty() || fs::path(o.out).filename().empty()) {
+    throw std::invalid_argument("--out: '" + o.out + "' is not a file prefix (e.g. runs/eval)");
+  }
+  EvalOutputs outputs(o.out);  // an unwritable location fails here, before the rollouts
   std::printf("springbok eval: %s on task %s, %zu designs x %d episodes of %.3g s, command %s\n",
               o.policy.c_str(), task.task.c_str(), designs.size(), o.episodes,
               task.termination.episode_length_s, o.command.c_str());
@@ -314,7 +350,7 @@ int RunEval(const EvalOptions& o) {
             e.Mean("fell"), e.Mean("reached"), e.Mean("peak_torque"));
         std::fflush(stdout);
       });
-  WriteOutputs(o.out, results);
+  WriteOutputs(&outputs, results);
   double falls = 0.0, err = 0.0, track = 0.0;
   for (const auto& r : results) {
     falls += r.Mean("fell");

@@ -133,7 +133,10 @@ CLI::App* AddOptimizeCommand(CLI::App& app) {
       ->description("logei or ucb")
       ->default_val(d.acquisition)
       ->check(CLI::IsMember({"logei", "ucb"}));
-  cmd->add_option("--seed")->description("random seed")->default_val(d.seed);
+  cmd->add_option("--seed")
+      ->description("random seed")
+      ->check(CLI::NonNegativeNumber)
+      ->default_val(d.seed);
   cmd->add_option("--out")->description("trace CSV")->default_val(d.out);
   cmd->add_option("--state")->description(
       "state file to resume from and save to after every evaluation");
@@ -155,6 +158,10 @@ OptimizeConfig ReadOptimizeConfig(const CLI::App& cmd) {
   c.seed = cmd.get_option("--seed")->as<std::uint64_t>();
   c.out = cmd.get_option("--out")->as<std::string>();
   if (cmd.get_option("--state")->count()) c.state = cmd.get_option("--state")->as<std::string>();
+  if (!c.state.empty() && std::filesystem::path(c.state) == std::filesystem::path(c.out)) {
+    throw std::invalid_argument("optimize: --state and --out are both '" + c.out +
+                                "'; the state would overwrite the trace");
+  }
   return c;
 }
 

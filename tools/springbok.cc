@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -66,6 +67,10 @@ struct TerrainOptions {
 };
 
 int RunTerrain(const TerrainOptions& options) {
+  if (options.out.empty() || std::filesystem::path(options.out).filename().empty()) {
+    throw std::invalid_argument("terrain --out: '" + options.out +
+                                "' is not a path without extension (e.g. out/stairs)");
+  }
   const terrains::TerrainType type = terrains::ParseTerrainType(options.type);
   const terrains::Heightfield hf = terrains::Generate(type, options.params);
   const std::string pgm = options.out + ".pgm";
@@ -116,7 +121,9 @@ int main(int argc, char** argv) {
       ->add_option("--terrain", terrain_specs,
                    "terrains as type[:difficulty], e.g. flat rough:1.0 stairs_up:0.5")
       ->capture_default_str();
-  bench_cmd->add_option("--seed", bench.seed, "random seed")->capture_default_str();
+  bench_cmd->add_option("--seed", bench.seed, "random seed")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
 
   CLI::App* robot_cmd = app.add_subcommand("robot", "describe a robot model as imported");
   robot_cmd->alias("info");
@@ -128,7 +135,9 @@ int main(int argc, char** argv) {
   CLI::App* mjcf_cmd = app.add_subcommand("mjcf", "write the robot (and a terrain) as MJCF");
   mjcf_cmd->add_option("--robot", robot, robot_help)->check(CLI::ExistingFile);
   mjcf_cmd->add_option("--terrain", mjcf_terrain, "terrain as type[:difficulty] (default: none)");
-  mjcf_cmd->add_option("--seed", mjcf_seed, "terrain seed")->capture_default_str();
+  mjcf_cmd->add_option("--seed", mjcf_seed, "terrain seed")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   mjcf_cmd->add_option("--out", mjcf_out, "MJCF file to write")->capture_default_str();
 
   springbok::tools::TerrainOptions terrain;
@@ -148,7 +157,9 @@ int main(int argc, char** argv) {
   terrain_cmd->add_option("--cell", terrain.params.cell_size, "grid spacing (m)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  terrain_cmd->add_option("--seed", terrain.params.seed, "random seed")->capture_default_str();
+  terrain_cmd->add_option("--seed", terrain.params.seed, "random seed")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   terrain_cmd->add_option("--out", terrain.out, "output path without extension")
       ->capture_default_str();
 

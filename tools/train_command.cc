@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -114,7 +115,10 @@ void Assign(const Field& f, const YAML::Node& n, const std::string& source) {
     const std::string& source;
     const std::string& key;
     void operator()(int* x) const { *x = As<int>(n, source, key, "an integer"); }
-    void operator()(float* x) const { *x = As<float>(n, source, key, "a number"); }
+    void operator()(float* x) const {
+      *x = As<float>(n, source, key, "a number");
+      if (!std::isfinite(*x)) Fail(source, key, NodeText(n), "expected a finite number");
+    }
     void operator()(bool* x) const { *x = As<bool>(n, source, key, "true or false"); }
     void operator()(std::uint64_t* x) const {
       *x = As<std::uint64_t>(n, source, key, "a non-negative integer");
@@ -184,7 +188,8 @@ extern "C" void OnInterrupt(int) {
 
 // The last model_<it>.ckpt of a run directory, or "" if there is none.
 std::string LastCheckpoint(const std::string& dir, int* iteration) {
-  static const std::regex name(R"(model_(\d+)\.ckpt)");
+  // (At most nine digits: an iteration count fits an int; other names are not checkpoints.)
+  static const std::regex name(R"(model_(\d{1,9})\.ckpt)");
   std::string best;
   *iteration = -1;
   for (const auto& entry : fs::directory_iterator(dir)) {
@@ -222,6 +227,7 @@ TrainConfig DefaultTrainConfig(const std::string& task) {
 
 TrainConfig ParseTrainConfig(const std::string& yaml, const std::string& source,
                              const TrainConfig& base) {
+  env::CheckConfigYaml(yaml, source);
   YAML::Node root;
   try {
     root = YAML::Load(yaml);
@@ -306,8 +312,9 @@ int EvaluateRun(const std::string& policy, const std::string& out, int episodes,
 CLI::App* AddTrainCommand(CLI::App& app, TrainOptions* o) {
   CLI::App* cmd = app.add_subcommand(
       "train", "train the design-conditioned teacher with PPO on a locomotion task");
-  cmd->add_option("--task", o->task, "task preset: standing, payload, stairs, flat, rough")
-      ->capture_default_str();
+  cmd->add_option("--task", o->task,
+                  "task preset: standing, payload, stairs, flat (the default), rough; with "
+                  "--resume, the run's own");
   cmd->add_option("--config", o->config_file, "YAML overrides (see --list-keys)")
       ->check(CLI::ExistingFile);
   cmd->add_option("--out", o->out, "run directory (config, log, checkpoints, policy)");
@@ -345,11 +352,14 @@ int RunTrain(const TrainOptions& o) {
     return 0;
   }
   if (o.out.empty()) throw std::invalid_argument("train: --out <run directory> is required");
+  // The preset named, or flat; with --resume, the run's own.
+  const std::string task = o.task.empty() ? "flat" : o.task;
   if (o.shipped) {
-    const std::string teacher = ShippedTeacher(o.task);
+    DefaultTrainConfig(task);  // an unknown task name is reported as such
+    const std::string teacher = ShippedTeacher(task);
     if (teacher.empty()) {
-      throw std::invalid_argument("train --shipped: no shipped teacher for task '" + o.task +
-                                  "' (" + SPRINGBOK_POLICY_DIR + "/" + o.task + "_teacher.bin)");
+      throw std::invalid_argument("train --shipped: no shipped teacher for task '" + task + "' (" +
+                                  SPRINGBOK_POLICY_DIR + "/" + task + "_teacher.bin)");
     }
     std::printf("springbok train --shipped: evaluating the shipped teacher %s\n", teacher.c_str());
     fs::create_directories(o.out);
@@ -370,6 +380,21 @@ int RunTrain(const TrainOptions& o) {
           ")");
     }
     c = LoadTrainConfig(config_path, DefaultTrainConfig("flat"));
+    // What the checkpoint fixes cannot change on resuming (--iterations and --threads can).
+    if (!o.task.empty() && o.task != c.env.task) {
+      throw std::invalid_argument("train --resume: the run in '" + o.out + "' trains task '" +
+                                  c.env.task + "'; drop --task " + o.task);
+    }
+    if (o.envs > 0 && o.envs != c.env.num_envs) {
+      throw std::invalid_argument("train --resume: the run in '" + o.out + "' has " +
+                                  std::to_string(c.env.num_envs) + " environments; drop --envs " +
+                                  std::to_string(o.envs));
+    }
+    if (o.seed >= 0 && static_cast<std::uint64_t>(o.seed) != c.runner.seed) {
+      throw std::invalid_argument(
+          "train --resume: the run in '" + o.out + "' has seed " + std::to_string(c.runner.seed) +
+          " (its random state is in the checkpoint); drop --seed " + std::to_string(o.seed));
+    }
     checkpoint = LastCheckpoint(o.out, &checkpoint_iteration);
     if (checkpoint.empty()) {
       throw std::invalid_argument("train --resume: no model_<it>.ckpt in '" + o.out + "'");
@@ -380,7 +405,7 @@ int RunTrain(const TrainOptions& o) {
                                   "' already holds a run (config.yaml); use --resume to continue "
                                   "it or another --out");
     }
-    c = DefaultTrainConfig(o.task);
+    c = DefaultTrainConfig(task);
     if (!o.config_file.empty()) c = LoadTrainConfig(o.config_file, c);
   }
   if (o.iterations > 0) c.iterations = o.iterations;
@@ -401,13 +426,10 @@ int RunTrain(const TrainOptions& o) {
   std::printf("--- resolved configuration (saved as %s) ---\n%s---\n", config_path.c_str(),
               resolved.c_str());
   std::fflush(stdout);
-  fs::create_directories(o.out);
-  if (!o.resume || ReadFile(config_path) != resolved) {
-    std::ofstream file = terrains::OpenAtomic(config_path);
-    file << resolved;
-    terrains::CommitAtomic(&file, config_path);
-  }
 
+  // Everything that can fail on the inputs (the environment, the initial policy, the checkpoint)
+  // comes before the run directory is written: a failed start leaves a new --out empty (so the
+  // corrected command can use it) and a resumed run's files as they were.
   env::LocomotionEnv environment(c.env);
   ppo::ActorCriticConfig policy = c.policy;
   policy.obs_dim = environment.spec().obs_dim;
@@ -436,6 +458,12 @@ int RunTrain(const TrainOptions& o) {
     std::printf("nothing to do: the run has %d of %d iterations\n", runner.iteration(),
                 c.iterations);
     return 0;
+  }
+  fs::create_directories(o.out);
+  if (!o.resume || ReadFile(config_path) != resolved) {
+    std::ofstream file = terrains::OpenAtomic(config_path);
+    file << resolved;
+    terrains::CommitAtomic(&file, config_path);
   }
   g_stop.store(false);
   std::signal(SIGINT, OnInterrupt);

@@ -59,7 +59,7 @@ std::string ToYaml(const TrainConfig& config);
 std::vector<env::ConfigFieldInfo> TrainFieldTable();
 
 struct TrainOptions {
-  std::string task = "flat";
+  std::string task;  ///< task preset; "" is flat, or with resume the run's own
   std::string config_file;
   std::string out;
   bool resume = false;

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <set>
 #include <sstream>
 #include <variant>
 
@@ -178,7 +179,10 @@ void Assign(const Field& field, const YAML::Node& n, std::string_view source) {
   struct Visitor {
     const YAML::Node& n;
     std::string_view source, key;
-    void operator()(double* x) const { *x = As<double>(n, source, key, "a number"); }
+    void operator()(double* x) const {
+      *x = As<double>(n, source, key, "a number");
+      if (!std::isfinite(*x)) Fail(source, key, NodeText(n), "expected a finite number");
+    }
     void operator()(int* x) const { *x = As<int>(n, source, key, "an integer"); }
     void operator()(bool* x) const { *x = As<bool>(n, source, key, "true or false"); }
     void operator()(std::string* x) const { *x = As<std::string>(n, source, key, "a string"); }
@@ -205,6 +209,22 @@ void Assign(const Field& field, const YAML::Node& n, std::string_view source) {
   std::visit(Visitor{n, source, key}, field.ptr);
 }
 
+// Keys of the mapping `map` under `prefix`: each at most once in one mapping, and each leaf (a
+// value that is not a mapping) at most once however it is spelt, dotted or nested.
+void CheckUniqueKeys(const YAML::Node& map, const std::string& prefix, std::string_view source,
+                     std::set<std::string>* leaves) {
+  std::set<std::string> here;
+  for (const auto& kv : map) {
+    const std::string key = prefix + As<std::string>(kv.first, source, prefix + "?", "a key");
+    if (!here.insert(key).second) Fail(source, key, NodeText(kv.second), "given twice");
+    if (kv.second.IsMap()) {
+      CheckUniqueKeys(kv.second, key + ".", source, leaves);
+    } else if (!leaves->insert(key).second) {
+      Fail(source, key, NodeText(kv.second), "given twice (dotted and nested)");
+    }
+  }
+}
+
 // Applies every (dotted key, value) of `node` under `prefix` to the fields.
 void ApplyNode(const YAML::Node& node, const std::string& prefix, std::vector<Field>& fields,
                std::string_view source) {
@@ -220,7 +240,8 @@ void ApplyNode(const YAML::Node& node, const std::string& prefix, std::vector<Fi
     } else if (kv.second.IsMap()) {
       ApplyNode(kv.second, key + ".", fields, source);
     } else {
-      Fail(source, key, NodeText(kv.second), "unknown key (see ConfigFieldTable())");
+      Fail(source, key, NodeText(kv.second),
+           "unknown key (springbok train --list-keys lists them)");
     }
   }
 }
@@ -283,10 +304,19 @@ EnvConfig TaskConfig(std::string_view task) {
 }
 
 void ValidateEnvConfig(const EnvConfig& c, std::string_view s) {
-  if (c.num_envs < 1) Fail(s, "num_envs", std::to_string(c.num_envs), "must be >= 1");
+  if (c.num_envs < 1 || c.num_envs > kMaxEnvs) {
+    Fail(s, "num_envs", std::to_string(c.num_envs),
+         "must be in [1, " + std::to_string(kMaxEnvs) + "]");
+  }
   CheckPositive(s, "physics_dt", c.physics_dt);
+  if (c.physics_dt > kMaxPhysicsDt) {
+    Fail(s, "physics_dt", Num(c.physics_dt), "must be at most " + Num(kMaxPhysicsDt) + " s");
+  }
   if (c.substeps < 1) Fail(s, "substeps", std::to_string(c.substeps), "must be >= 1");
-  if (c.threads < 0) Fail(s, "threads", std::to_string(c.threads), "must be >= 0");
+  if (c.threads < 0 || c.threads > kMaxThreads) {
+    Fail(s, "threads", std::to_string(c.threads),
+         "must be in [0, " + std::to_string(kMaxThreads) + "]");
+  }
   CheckNonNegative(s, "spawn_clearance", c.spawn_clearance);
   CheckPositive(s, "ftg.base_frequency", c.ftg.base_frequency);
   CheckNonNegative(s, "ftg.clearance", c.ftg.clearance);
@@ -298,6 +328,10 @@ void ValidateEnvConfig(const EnvConfig& c, std::string_view s) {
   CheckPositive(s, "rewards.sigma_yaw", c.rewards.sigma_yaw);
   CheckPositive(s, "rewards.soft_speed_limit", c.rewards.soft_speed_limit);
   CheckPositive(s, "termination.episode_length_s", c.termination.episode_length_s);
+  if (c.termination.episode_length_s > kMaxEpisodeLength) {
+    Fail(s, "termination.episode_length_s", Num(c.termination.episode_length_s),
+         "must be at most " + Num(kMaxEpisodeLength) + " s");
+  }
   CheckPositive(s, "termination.max_tilt", c.termination.max_tilt);
   CheckPositive(s, "termination.max_base_speed", c.termination.max_base_speed);
   CheckPositive(s, "termination.max_joint_speed", c.termination.max_joint_speed);
@@ -357,7 +391,25 @@ void ValidateEnvConfig(const EnvConfig& c, std::string_view s) {
   CheckNonNegative(s, "curriculum.platform_size", c.curriculum.platform_size);
 }
 
+void CheckConfigYaml(const std::string& yaml, std::string_view source) {
+  std::vector<YAML::Node> documents;
+  try {
+    documents = YAML::LoadAll(yaml);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(Where(source) + ": not valid YAML: " + e.what());
+  }
+  if (documents.size() > 1) {
+    throw ConfigError(Where(source) + ": " + std::to_string(documents.size()) +
+                      " YAML documents (---); a configuration is one mapping");
+  }
+  if (documents.size() == 1 && documents[0].IsMap()) {
+    std::set<std::string> leaves;
+    CheckUniqueKeys(documents[0], "", source, &leaves);
+  }
+}
+
 EnvConfig ParseEnvConfig(const std::string& yaml, std::string_view source, const EnvConfig& base) {
+  CheckConfigYaml(yaml, source);
   YAML::Node root;
   try {
     root = YAML::Load(yaml);

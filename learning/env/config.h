@@ -147,10 +147,22 @@ const std::vector<std::string>& TaskNames();
 /// Throws ConfigError listing the valid names for an unknown task.
 EnvConfig TaskConfig(std::string_view task);
 
+/// Upper bounds ValidateEnvConfig enforces: environments per process, TBB threads, the physics
+/// step (s; the engine's contact handling is tuned for steps of a few ms) and an episode (s).
+inline constexpr int kMaxEnvs = 1 << 16;
+inline constexpr int kMaxThreads = 1024;
+inline constexpr double kMaxPhysicsDt = 0.05;
+inline constexpr double kMaxEpisodeLength = 3600.0;
+
 /// Throws ConfigError naming the key and value of the first invalid field (non-positive rates,
 /// ranges with lo > hi or negative where a magnitude is meant, a fixed design outside the design
 /// space, ...). `source` (a file name, may be empty) prefixes the message.
 void ValidateEnvConfig(const EnvConfig& config, std::string_view source = "");
+
+/// Throws ConfigError (naming `source`, and the key) unless `yaml` is valid YAML of at most one
+/// document in which no key is given twice, in one mapping or spelt both dotted and nested (YAML
+/// parsers keep only one of them). ParseEnvConfig checks this first.
+void CheckConfigYaml(const std::string& yaml, std::string_view source);
 
 /// Applies the YAML text `yaml` to the preset it names (or to `base` if it has no `task` key) and
 /// validates the result. `source` names the text in errors.

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -9,20 +10,37 @@
 namespace springbok::ppo {
 namespace {
 
+// Bounds on an architecture, so that a corrupt file or a typo fails here instead of in an
+// allocation: any layer at most kMaxWidth wide, and at most kMaxParams parameters in all (the
+// teachers have ~0.5 M).
+constexpr int kMaxWidth = 1 << 16;
+constexpr std::int64_t kMaxParams = std::int64_t{1} << 28;
+
 void CheckPositive(const char* key, int value) {
-  if (value < 1) {
-    throw std::invalid_argument(std::string("actor_critic.") + key + ": must be >= 1, got " +
-                                std::to_string(value));
+  if (value < 1 || value > kMaxWidth) {
+    throw std::invalid_argument(std::string("actor_critic.") + key + ": must be in [1, " +
+                                std::to_string(kMaxWidth) + "], got " + std::to_string(value));
   }
 }
 
 void CheckWidths(const char* key, const std::vector<int>& widths) {
   for (size_t i = 0; i < widths.size(); ++i) {
-    if (widths[i] < 1) {
+    if (widths[i] < 1 || widths[i] > kMaxWidth) {
       throw std::invalid_argument(std::string("actor_critic.") + key + "[" + std::to_string(i) +
-                                  "]: width must be >= 1, got " + std::to_string(widths[i]));
+                                  "]: width must be in [1, " + std::to_string(kMaxWidth) +
+                                  "], got " + std::to_string(widths[i]));
     }
   }
+}
+
+// Weights and biases of an MLP in -> hidden -> out, in 64 bits.
+std::int64_t MlpParams(std::int64_t in, const std::vector<int>& hidden, std::int64_t out) {
+  std::int64_t n = 0, prev = in;
+  for (const int w : hidden) {
+    n += (prev + 1) * w;
+    prev = w;
+  }
+  return n + (prev + 1) * out;
 }
 
 nn::MlpShape Shape(int in, const std::vector<int>& hidden, int out, nn::Activation act) {
@@ -45,6 +63,14 @@ void ActorCriticConfig::Validate() const {
   CheckWidths("encoder_hidden", encoder_hidden);
   CheckWidths("actor_hidden", actor_hidden);
   CheckWidths("critic_hidden", critic_hidden);
+  const std::int64_t params = MlpParams(privileged_dim, encoder_hidden, latent_dim) +
+                              MlpParams(obs_dim + latent_dim, actor_hidden, action_dim) +
+                              MlpParams(obs_dim + privileged_dim, critic_hidden, 1) + action_dim;
+  if (params > kMaxParams) {
+    throw std::invalid_argument("actor_critic: " + std::to_string(params) +
+                                " parameters, more than the limit of " +
+                                std::to_string(kMaxParams));
+  }
   if (!(init_noise_std > 0.0f) || !std::isfinite(init_noise_std)) {
     throw std::invalid_argument("actor_critic.init_noise_std: must be finite and > 0, got " +
                                 std::to_string(init_noise_std));

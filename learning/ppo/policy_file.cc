@@ -1,6 +1,8 @@
 #include "learning/ppo/policy_file.h"
 
+#include <cmath>
 #include <stdexcept>
+#include <string>
 
 #include "learning/ppo/checkpoint.h"
 
@@ -60,6 +62,22 @@ void ReadNormalizers(CheckpointReader* r, ActorCritic* ac) {
     r->Doubles("normalizer.mean", n->mean.data(), n->mean.size());
     r->Doubles("normalizer.var", n->var.data(), n->var.size());
     n->count = r->F64("normalizer.count");
+    if (!n->mean.allFinite()) r->Fail("field 'normalizer.mean': not finite");
+    if (!n->var.allFinite() || (n->var.array() < 0.0).any()) {
+      r->Fail("field 'normalizer.var': not finite and >= 0");
+    }
+    if (!(std::isfinite(n->count) && n->count >= 0.0)) {
+      r->Fail("field 'normalizer.count': " + std::to_string(n->count) + " is not finite and >= 0");
+    }
+  }
+}
+
+void CheckFiniteParameters(const CheckpointReader& r, const ActorCritic& ac) {
+  for (int k = 0; k < ac.num_params; ++k) {
+    if (!std::isfinite(ac.theta[k])) {
+      r.Fail("field 'theta': parameter " + std::to_string(k) + " of " +
+             std::to_string(ac.num_params) + " is " + std::to_string(ac.theta[k]));
+    }
   }
 }
 
@@ -84,6 +102,7 @@ LoadedPolicy LoadPolicy(const std::string& path) {
     c.init_noise_std = r.F32("init_noise_std");
     out.policy = Build(r, c);
     r.Floats("theta", out.policy.theta.data(), out.policy.num_params);
+    CheckFiniteParameters(r, out.policy);
     ReadNormalizers(&r, &out.policy);
     out.metadata = r.Bytes("metadata");
     r.ExpectEnd();
@@ -96,6 +115,7 @@ LoadedPolicy LoadPolicy(const std::string& path) {
     r.I64("total_steps");
     r.F32("learning_rate");
     r.Floats("theta", out.policy.theta.data(), out.policy.num_params);
+    CheckFiniteParameters(r, out.policy);
     std::vector<float> skip(out.policy.num_params);
     r.Floats("adam.m", skip.data(), out.policy.num_params);
     r.Floats("adam.v", skip.data(), out.policy.num_params);

@@ -36,8 +36,11 @@ LoadedPolicy LoadPolicy(const std::string& path);
 void WriteArchitecture(const ActorCriticConfig& config, CheckpointWriter* w);
 /// Reads what WriteArchitecture() wrote (init_noise_std keeps its default).
 ActorCriticConfig ReadArchitecture(CheckpointReader* r);
-/// Mean, variance and count of the observation, then the privileged normaliser.
+/// Mean, variance and count of the observation, then the privileged normaliser. Reading fails
+/// (naming the file) on a non-finite mean, variance or count, or a negative one.
 void WriteNormalizers(const ActorCritic& ac, CheckpointWriter* w);
 void ReadNormalizers(CheckpointReader* r, ActorCritic* ac);
+/// Fails (naming r's file) if a parameter of ac is not finite.
+void CheckFiniteParameters(const CheckpointReader& r, const ActorCritic& ac);
 
 }  // namespace springbok::ppo

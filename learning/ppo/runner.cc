@@ -2,7 +2,9 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 #include <stdexcept>
 
@@ -199,6 +201,15 @@ int Runner::Learn(int num_iterations, const std::atomic<bool>* stop) {
     const auto t1 = Clock::now();
     IterationLog log;
     log.update = PpoUpdate(ppo_config_, storage_, &ac_, &adam_, &lr_, &rng_, &ppo_ws_);
+    // A diverged update (a non-finite loss, e.g. from a NaN reward weight) is not trained on or
+    // saved: the run stops with the last checkpoint as it was.
+    if (!std::isfinite(log.update.value) || !std::isfinite(log.update.surrogate) ||
+        !ac_.theta.allFinite()) {
+      throw std::runtime_error("PPO update of iteration " + std::to_string(iteration_ + 1) +
+                               " is not finite (value loss " + std::to_string(log.update.value) +
+                               ", surrogate " + std::to_string(log.update.surrogate) +
+                               "); stopped without saving it");
+    }
     const auto t2 = Clock::now();
     ++iteration_;
     log.iteration = iteration_;
@@ -236,6 +247,41 @@ void Runner::SaveRunFiles() const {
   SavePolicy(ac_, config_.log_dir + "/policy.bin", config_.policy_metadata);
 }
 
+namespace {
+
+// A resumed run's log: keeps the header and the complete rows of the iterations before
+// `iteration`, the one about to be logged. A run stopped after its last checkpoint logged
+// iterations that are now run again, and one killed mid-write may have left half a row; both
+// would otherwise stay in the file. The file is replaced whole (written beside it, renamed).
+void KeepLoggedRowsBefore(const std::string& path, const std::string& header, int iteration) {
+  std::ifstream in(path);
+  std::string line;
+  if (!in || !std::getline(in, line) || line != header) {
+    throw std::runtime_error(path +
+                             ": not this run's progress log (its header differs from the "
+                             "columns logged now); move it away to resume");
+  }
+  std::string kept = header + '\n';
+  while (std::getline(in, line)) {
+    if (in.eof()) break;  // no newline: a row cut short
+    char* end = nullptr;
+    const long logged = std::strtol(line.c_str(), &end, 10);
+    if (end == line.c_str() || *end != ',' || logged >= iteration) break;
+    kept += line + '\n';
+  }
+  in.close();
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::trunc);
+    out << kept;
+    out.flush();
+    if (!out) throw std::runtime_error("runner.log_dir: cannot write '" + tmp + "'");
+  }
+  std::filesystem::rename(tmp, path);
+}
+
+}  // namespace
+
 void Runner::WriteLog(const IterationLog& log, int remaining) {
   if (config_.print_progress) {
     std::printf(
@@ -250,16 +296,16 @@ void Runner::WriteLog(const IterationLog& log, int remaining) {
   if (!csv_.is_open()) {
     std::filesystem::create_directories(config_.log_dir);
     const std::string path = config_.log_dir + "/progress.csv";
+    std::string header =
+        "iteration,total_steps,samples_per_second,collect_seconds,update_seconds,"
+        "mean_reward,mean_episode_length,value_loss,surrogate_loss,entropy,kl,"
+        "learning_rate,action_std,grad_norm,eta_seconds";
+    for (const std::string& name : spec_.metric_names) header += ',' + name;
     const bool fresh = !std::filesystem::exists(path) || log.iteration == 1;
+    if (!fresh) KeepLoggedRowsBefore(path, header, log.iteration);
     csv_.open(path, fresh ? std::ios::trunc : std::ios::app);
     if (!csv_) throw std::runtime_error("runner.log_dir: cannot write '" + path + "'");
-    if (fresh) {
-      csv_ << "iteration,total_steps,samples_per_second,collect_seconds,update_seconds,"
-              "mean_reward,mean_episode_length,value_loss,surrogate_loss,entropy,kl,"
-              "learning_rate,action_std,grad_norm,eta_seconds";
-      for (const std::string& name : spec_.metric_names) csv_ << ',' << name;
-      csv_ << '\n';
-    }
+    if (fresh) csv_ << header << '\n';
   }
   char buf[512];
   std::snprintf(buf, sizeof(buf),
@@ -332,6 +378,7 @@ void Runner::LoadCheckpoint(const std::string& path) {
   ActorCritic ac = ac_;
   nn::AdamState adam = adam_;
   r.Floats("theta", ac.theta.data(), ac.num_params);
+  CheckFiniteParameters(r, ac);
   r.Floats("adam.m", adam.m.data(), adam.m.size());
   r.Floats("adam.v", adam.v.data(), adam.v.size());
   adam.step = r.I64("adam.step");

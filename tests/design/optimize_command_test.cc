@@ -112,5 +112,13 @@ TEST_F(OptimizeCommandTest, BadBoundsAndMissingBoundsAreRejected) {
   }
 }
 
+// One path for the trace and the state would have the state overwrite the trace; a negative
+// seed would wrap around to a huge one.
+TEST_F(OptimizeCommandTest, StateOverTheTraceAndNegativeSeedsAreRejected) {
+  EXPECT_THROW(Parse({"--function", "branin", "--out", Path("t.csv"), "--state", Path("t.csv")}),
+               std::invalid_argument);
+  EXPECT_THROW(Parse({"--function", "branin", "--seed", "-3"}), CLI::ParseError);
+}
+
 }  // namespace
 }  // namespace springbok::tools

@@ -6,6 +6,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 
 #include "learning/ppo/checkpoint.h"
@@ -114,6 +115,38 @@ TEST(PolicyFileTest, BadFilesGiveErrorsNamingTheFile) {
   w.Bytes("something.else");
   WriteCheckpointFile(foreign, w.payload());
   ExpectLoadError(foreign, "not a policy");
+}
+
+// Files that pass the checksum but hold what no trained policy can: non-finite weights or
+// normaliser statistics (they evaluated to NaN actions, and --init trained on them), and an
+// architecture of 2^30-wide layers (it crashed in the allocation).
+TEST(PolicyFileTest, NonFiniteValuesAndHugeArchitecturesAreRejected) {
+  const std::string dir = TempDir("non_finite");
+  ActorCritic ac = MakeActorCritic(SmallConfig(), 1);
+  ActorCritic bad = ac;
+  bad.theta[3] = std::numeric_limits<float>::quiet_NaN();
+  SavePolicy(bad, dir + "/nan_theta.bin");
+  ExpectLoadError(dir + "/nan_theta.bin", "'theta': parameter 3");
+  bad = ac;
+  bad.obs_normalizer.var[1] = -1.0;
+  SavePolicy(bad, dir + "/negative_var.bin");
+  ExpectLoadError(dir + "/negative_var.bin", "normalizer.var");
+  bad = ac;
+  bad.privileged_normalizer.count = std::numeric_limits<double>::infinity();
+  SavePolicy(bad, dir + "/inf_count.bin");
+  ExpectLoadError(dir + "/inf_count.bin", "normalizer.count");
+
+  ActorCriticConfig huge = SmallConfig();
+  huge.actor_hidden = {1 << 30, 1 << 30};
+  CheckpointWriter w;
+  w.Bytes("springbok.ppo.Policy");
+  WriteArchitecture(huge, &w);
+  w.F32(huge.init_noise_std);
+  WriteCheckpointFile(dir + "/huge.bin", w.payload());
+  ExpectLoadError(dir + "/huge.bin", "actor_hidden[0]");
+  huge = SmallConfig();
+  huge.actor_hidden = {60000, 60000};  // each width allowed, 3.6e9 parameters are not
+  EXPECT_THROW(MakeActorCritic(huge, 1), std::invalid_argument);
 }
 
 }  // namespace

@@ -422,6 +422,19 @@ TEST(UrdfImportErrorTest, NotXmlOrNotUrdf) {
               {"urdfdom rejected", "not unique"});
 }
 
+// TinyXML parses recursively: 200k nested elements overflowed the stack (a segfault) before the
+// depth check. Depth up to the limit, with comments, CDATA and quoted '>' around, still parses.
+TEST(UrdfImportErrorTest, ElementsNestedTooDeep) {
+  std::string deep = "<robot name=\"r\">";
+  for (int k = 0; k < 200000; ++k) deep += "<a>";
+  ExpectError(deep, {"nested more than 256 deep"});
+  std::string nested;
+  for (int k = 0; k < 250; ++k) nested += "<a x=\"1>2\"><!-- <b> --><![CDATA[<c>]]>";
+  for (int k = 0; k < 250; ++k) nested += "</a>";
+  // Past the depth check, urdfdom reads the model with the extra element ignored.
+  EXPECT_NO_THROW(ImportUrdfString(AddBeforeRobotEnd(AnymalUrdf(), nested), "nested.urdf"));
+}
+
 TEST(UrdfImportErrorTest, WrongNumberOfMovingJoints) {
   ExpectError(EditJoint(AnymalUrdf(), "LF_KFE", "type=\"revolute\"", "type=\"fixed\""),
               {"11 moving"});

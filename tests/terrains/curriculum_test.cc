@@ -4,6 +4,7 @@
 
 #include <set>
 #include <stdexcept>
+#include <string>
 
 #include "terrains/random.h"
 
@@ -148,6 +149,14 @@ TEST(CurriculumTest, RejectsBadConfiguration) {
   p = SmallParams();
   p.tile_size = -1.0;
   EXPECT_THROW(Curriculum{p}, std::invalid_argument);
+  p = SmallParams();
+  p.tile_size = 1e9;  // a grid of 1e20 vertices
+  try {
+    Curriculum{p};
+    ADD_FAILURE() << "no error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("heightfield vertices"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

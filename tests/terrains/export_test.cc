@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "terrains/atomic_file.h"
 #include "terrains/generators.h"
 
 namespace springbok::terrains {
@@ -188,6 +189,43 @@ TEST(ExportTest, UnwritablePathThrowsAndLeavesNothing) {
   const Heightfield hf = Flat(GeneratorParams{});
   EXPECT_THROW(WritePgm(hf, "/nonexistent_dir/x.pgm"), std::runtime_error);
   EXPECT_THROW(WriteObj(hf, "/nonexistent_dir/x.obj"), std::runtime_error);
+}
+
+std::string ReadAll(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// AtomicFiles (terrains/atomic_file.h): a set of outputs is replaced together or not at all, and
+// a target that cannot be written is refused when it is opened, before any work.
+TEST(AtomicFilesTest, ReplacesTheSetTogetherOrLeavesItAsItWas) {
+  const std::string dir = TempPath("atomic_files");
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir + "/a_directory");
+  const std::string a = dir + "/a.txt", b = dir + "/b.txt";
+  std::ofstream(a) << "old a";
+  std::ofstream(b) << "old b";
+  {
+    AtomicFiles files;
+    files.Open(a) << "new a";
+    files.Open(b) << "new b";
+    EXPECT_EQ(ReadAll(a), "old a");  // nothing replaced before the commit
+    files.Commit();
+  }
+  EXPECT_EQ(ReadAll(a), "new a");
+  EXPECT_EQ(ReadAll(b), "new b");
+  {
+    AtomicFiles files;
+    files.Open(a) << "newer a";
+    EXPECT_THROW(files.Open(dir + "/a_directory"), std::runtime_error);
+    EXPECT_THROW(files.Open(dir + "/missing/c.txt"), std::runtime_error);
+  }  // abandoned: its temporaries go
+  EXPECT_EQ(ReadAll(a), "new a");
+  int entries = 0;
+  for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir)) ++entries;
+  EXPECT_EQ(entries, 3) << "a .tmp or .old file was left behind";
 }
 
 }  // namespace

@@ -186,6 +186,12 @@ TEST(GeneratorsTest, RejectsBadParameters) {
   p = GeneratorParams{};
   p.size_x = 0.1;
   EXPECT_THROW(Flat(p), std::invalid_argument);
+  p = GeneratorParams{};
+  p.size_x = p.size_y = 1e12;  // 1e26 vertices: an error, not an allocation failure
+  EXPECT_THROW(Flat(p), std::invalid_argument);
+  p = GeneratorParams{};
+  p.cell_size = 1e-5;
+  EXPECT_THROW(Flat(p), std::invalid_argument);
   EXPECT_THROW(ParseTerrainType("lava"), std::invalid_argument);
 }
 

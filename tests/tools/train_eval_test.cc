@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "design/objective.h"
@@ -146,6 +147,83 @@ TEST(TrainCommandTest, ShortRunWritesItsFilesAndResumesBitForBit) {
   EXPECT_THROW(RunTrain(with_config), std::invalid_argument);
 }
 
+// Reads the data rows of a progress log: their iterations, and whether every line was complete.
+std::vector<int> LoggedIterations(const std::string& path, bool* complete) {
+  const std::string text = Slurp(path);
+  *complete = !text.empty() && text.back() == '\n';
+  std::vector<int> its;
+  std::istringstream lines(text);
+  std::string line;
+  std::getline(lines, line);  // header
+  while (std::getline(lines, line)) its.push_back(std::stoi(line));
+  return its;
+}
+
+// A start that fails on its inputs writes nothing into --out (the corrected command can use it),
+// a resume that fails or has nothing to do leaves the run's config.yaml as it was, and what the
+// checkpoint fixes (task, environments, seed) cannot be changed on resuming.
+TEST(TrainCommandTest, FailedStartsAndResumesLeaveTheRunAsItWas) {
+  const std::string dir = TempDir("failed_starts");
+  TrainOptions o;
+  o.config_file = TinyConfig(dir);
+  o.quiet = true;
+  o.eval_episodes = 0;
+  o.out = dir + "/run";
+  o.init = o.config_file;  // not a policy
+  EXPECT_THROW(RunTrain(o), std::runtime_error);
+  EXPECT_FALSE(fs::exists(o.out + "/config.yaml"));
+  o.init.clear();
+  o.iterations = 2;
+  ASSERT_EQ(RunTrain(o), 0);  // the same directory, now that the command is right
+  const std::string config = Slurp(o.out + "/config.yaml");
+
+  TrainOptions resume;
+  resume.out = o.out;
+  resume.resume = true;
+  resume.quiet = true;
+  resume.eval_episodes = 0;
+  resume.iterations = 3;
+  TrainOptions bad = resume;
+  bad.envs = 7;
+  EXPECT_THROW(RunTrain(bad), std::invalid_argument);
+  bad = resume;
+  bad.task = "rough";
+  EXPECT_THROW(RunTrain(bad), std::invalid_argument);
+  bad = resume;
+  bad.seed = 5;
+  EXPECT_THROW(RunTrain(bad), std::invalid_argument);
+  bad = resume;
+  bad.iterations = 1;  // fewer than the run has: nothing to do
+  EXPECT_EQ(RunTrain(bad), 0);
+  EXPECT_EQ(Slurp(o.out + "/config.yaml"), config);
+  bad = resume;
+  bad.task = "flat";  // the run's own task may be named
+  EXPECT_EQ(RunTrain(bad), 0);
+}
+
+// A run killed after its last checkpoint had logged iterations it runs again on resuming, and a
+// kill mid-write leaves half a row: the resumed log has each iteration once, every row whole.
+TEST(TrainCommandTest, ResumedProgressLogHasEachIterationOnce) {
+  const std::string dir = TempDir("resumed_log");
+  TrainOptions o;
+  o.config_file = TinyConfig(dir);  // checkpoints every 2 iterations
+  o.quiet = true;
+  o.eval_episodes = 0;
+  o.out = dir + "/run";
+  ASSERT_EQ(RunTrain(o), 0);  // 3 iterations: model_2 and the final model_3
+  fs::remove(o.out + "/model_3.ckpt");
+  std::ofstream(o.out + "/progress.csv", std::ios::app) << "4,120,9";  // cut short
+  TrainOptions resume;
+  resume.out = o.out;
+  resume.resume = true;
+  resume.quiet = true;
+  resume.eval_episodes = 0;
+  ASSERT_EQ(RunTrain(resume), 0);  // from model_2: iteration 3 again
+  bool complete = false;
+  EXPECT_EQ(LoggedIterations(o.out + "/progress.csv", &complete), (std::vector<int>{1, 2, 3}));
+  EXPECT_TRUE(complete);
+}
+
 TEST(EvalCommandTest, RejectsBadDesignsPoliciesAndCommands) {
   const std::string dir = TempDir("eval_errors");
   TrainOptions t;
@@ -177,6 +255,38 @@ TEST(EvalCommandTest, RejectsBadDesignsPoliciesAndCommands) {
   EXPECT_TRUE(fs::exists(dir + "/eval_episodes.csv"));
   e.policy = dir + "/eval_summary.csv";  // not a checkpoint
   EXPECT_THROW(RunEval(e), std::runtime_error);
+  // Lengths that never end or are not numbers, and thread counts past the limit.
+  e.policy = t.out + "/policy.bin";
+  for (const double length : {1e10, std::numeric_limits<double>::quiet_NaN(), -1.0}) {
+    EvalOptions bad = e;
+    bad.episode_length = length;
+    EXPECT_THROW(RunEval(bad), std::invalid_argument) << length;
+  }
+  EvalOptions bad = e;
+  bad.threads = 70000;
+  EXPECT_THROW(RunEval(bad), std::invalid_argument);
+  // An output that cannot be written fails before the rollouts and replaces none of the files.
+  const std::string summary = Slurp(dir + "/eval_summary.csv");
+  fs::create_directories(dir + "/eval_summary.json.d");
+  fs::rename(dir + "/eval_summary.json", dir + "/eval_summary.json.kept");
+  fs::rename(dir + "/eval_summary.json.d", dir + "/eval_summary.json");  // now a directory
+  bad = e;
+  bad.designs = {"first-principles"};
+  EXPECT_THROW(RunEval(bad), std::runtime_error);
+  EXPECT_EQ(Slurp(dir + "/eval_summary.csv"), summary);
+  bad.out = dir + "/no_such_dir/eval";
+  EXPECT_THROW(RunEval(bad), std::runtime_error);
+  // A designs file without a design is an error, not a silent baseline.
+  std::ofstream(dir + "/designs.txt") << "# qbar,a,b,phi0\n\n";
+  bad = e;
+  bad.designs = {};
+  bad.designs_file = dir + "/designs.txt";
+  EXPECT_THROW(RunEval(bad), std::invalid_argument);
+  // A run's own saved configuration (training keys included) is a valid --config.
+  EvalOptions with_config = e;
+  with_config.config_file = t.out + "/config.yaml";
+  with_config.out = dir + "/eval_config";
+  EXPECT_EQ(RunEval(with_config), 0);
 }
 
 // --terrain-row and --terrain put every episode on one curriculum row of one terrain type (the

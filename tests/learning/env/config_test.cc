@@ -107,6 +107,30 @@ TEST(EnvConfigTest, BadValuesGiveClearErrors) {
   ExpectError("curriculum.columns: [flat, lava]\n", {"curriculum.columns", "lava"});
   ExpectError("randomization.design_mode: sometimes\n", {"design_mode", "sometimes"});
   ExpectError("[1, 2, 3]\n", {"test.yaml", "mapping"});
+  // Non-finite numbers, and bounds that keep a run within memory and the engine's range.
+  ExpectError("rewards.torque: .nan\n", {"test.yaml", "rewards.torque", "finite"});
+  ExpectError("randomization.push_force: .inf\n", {"randomization.push_force", "finite"});
+  ExpectError("physics_dt: 10\n", {"physics_dt", "at most 0.05"});
+  ExpectError("termination.episode_length_s: 1.0e10\n",
+              {"termination.episode_length_s", "at most 3600"});
+  ExpectError("num_envs: 100000000\n", {"num_envs", "100000000"});
+  ExpectError("threads: 70000\n", {"threads", "70000"});
+}
+
+// YAML parsers keep one of two equal keys (yaml-cpp iterates both, a rebuilt mapping keeps the
+// last): a key given twice, in one mapping or dotted and nested, and a second document are
+// errors rather than silently dropped.
+TEST(EnvConfigTest, KeysGivenTwiceAndSecondDocumentsAreErrors) {
+  ExpectError("rewards.torque: -1.0e-5\nrewards.torque: -2.0e-5\n",
+              {"test.yaml", "rewards.torque", "given twice"});
+  ExpectError("rewards: {torque: -1.0e-5}\nrewards.torque: -2.0e-5\n",
+              {"rewards.torque", "dotted and nested"});
+  ExpectError("rewards: {torque: -1.0e-5}\nnum_envs: 8\nrewards: {sigma_lin: 0.3}\n",
+              {"rewards", "given twice"});
+  ExpectError("num_envs: 8\n---\nnum_envs: 16\n", {"test.yaml", "2 YAML documents"});
+  EXPECT_EQ(ParseEnvConfig("rewards: {torque: -1.0e-5}\nrewards.sigma_lin: 0.3\n", "ok.yaml")
+                .rewards.sigma_lin,
+            0.3);
 }
 
 TEST(EnvConfigTest, LoadFileNamesTheFile) {
