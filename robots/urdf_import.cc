@@ -603,15 +603,22 @@ engine::Model ImportUrdfString(const std::string& xml, const std::string& source
       Fail(source, what + " (links " + NameList(body_links[b]) +
                        ") has no mass: none of its links has an <inertial> with a positive mass");
     }
-    const double lambda_min =
-        Eigen::SelfAdjointEigenSolver<Mat3>(model.inertia[b].InertiaAboutCom())
-            .eigenvalues()
-            .minCoeff();
-    if (!(lambda_min > 0.0)) {
+    const Vec3 lambda =
+        Eigen::SelfAdjointEigenSolver<Mat3>(model.inertia[b].InertiaAboutCom()).eigenvalues();
+    if (!(lambda[0] > 0.0)) {
       Fail(source, what + " (links " + NameList(body_links[b]) +
                        ") has a rotational inertia that is not positive definite (smallest "
                        "eigenvalue " +
-                       Num(lambda_min) + ")");
+                       Num(lambda[0]) + ")");
+    }
+    // A mass distribution's principal moments satisfy the triangle inequality (I1 + I2 >= I3,
+    // each is an integral of a sum of two squared coordinates). Checked on the lumped body: a
+    // part's rounded-off inertia may break it (ANYmal C's hatch), the lumped one must not.
+    if (lambda[0] + lambda[1] < (1.0 - 1e-9) * lambda[2]) {
+      Fail(source, what + " (links " + NameList(body_links[b]) +
+                       ") has principal moments of inertia " + Num(lambda[0]) + ", " +
+                       Num(lambda[1]) + ", " + Num(lambda[2]) +
+                       " that break the triangle inequality (no mass distribution has them)");
     }
   }
 

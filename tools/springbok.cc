@@ -106,7 +106,7 @@ int main(int argc, char** argv) {
   CLI::App* bench_cmd = app.add_subcommand("bench", "physics throughput");
   bench_cmd->add_option("--robot", robot, robot_help)->check(CLI::ExistingFile);
   bench_cmd->add_option("--robots", bench.robots, "robots stepped side by side")
-      ->check(CLI::Range(1, 1 << 20))
+      ->check(CLI::Range(1, 1 << 16))
       ->capture_default_str();
   bench_cmd->add_option("--seconds", bench.seconds, "wall-clock seconds per thread count")
       ->check(CLI::PositiveNumber)

@@ -470,6 +470,9 @@ TEST(UrdfImportErrorTest, NonPositiveDefiniteInertia) {
   // Positive diagonal, but |ixy| > sqrt(ixx iyy).
   ExpectError(EditLink(AnymalUrdf(), "RH_shank_fixed", "ixy=\"2.142561e-05\"", "ixy=\"0.5\""),
               {"'RH_shank_fixed'", "negative eigenvalue"});
+  // Positive definite, but no mass distribution has moments (0.019, 0.019, 1): I1 + I2 < I3.
+  ExpectError(EditLink(AnymalUrdf(), "LF_thigh_fixed", "izz=\"0.002838361\"", "izz=\"1.0\""),
+              {"joint 'LF_HFE'", "triangle inequality"});
 }
 
 TEST(UrdfImportErrorTest, NegativeOrNanMass) {
