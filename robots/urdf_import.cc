@@ -90,6 +90,9 @@ std::mutex& ParseMutex() {
   return mutex;
 }
 
+// Joints and feet farther than this from their parent body's origin are refused (m).
+constexpr double kMaxRobotExtent = 10.0;
+
 // Elements nested deeper than this are refused before parsing: TinyXML parses recursively, and
 // a file of a few hundred thousand nested elements overflows the stack (a URDF nests 4 deep).
 constexpr int kMaxXmlDepth = 256;
@@ -672,6 +675,24 @@ engine::Model ImportUrdfString(const std::string& xml, const std::string& source
       CollisionShape capsule = Capsule(*longest, b);
       if (k == 2 && !ClearOfFoot(model.foot_offset[l], model.foot_radius, &capsule)) continue;
       model.collision_shapes.push_back(capsule);
+    }
+  }
+
+  // A quadruped fits in a box of a few metres: a joint or foot kilometres away is a typo (a
+  // foot at -1e6 m imported as a robot standing 921 km tall, then failed in the first step).
+  for (int j = 0; j < engine::kNumJoints; ++j) {
+    if (!(model.joint_offset[j].norm() <= kMaxRobotExtent)) {
+      Fail(source, "joint " + Quoted(model.joint_names[j]) + " is " +
+                       Num(model.joint_offset[j].norm()) +
+                       " m from its parent body's origin (more " + "than " + Num(kMaxRobotExtent) +
+                       " m: not a legged robot)");
+    }
+  }
+  for (int l = 0; l < kNumLegs; ++l) {
+    if (!(model.foot_offset[l].norm() <= kMaxRobotExtent)) {
+      Fail(source, std::string("the foot of leg ") + kLegNames[l] + " is " +
+                       Num(model.foot_offset[l].norm()) + " m from its knee (more than " +
+                       Num(kMaxRobotExtent) + " m: not a legged robot)");
     }
   }
 

@@ -435,6 +435,12 @@ TEST(UrdfImportErrorTest, ElementsNestedTooDeep) {
   EXPECT_NO_THROW(ImportUrdfString(AddBeforeRobotEnd(AnymalUrdf(), nested), "nested.urdf"));
 }
 
+TEST(UrdfImportErrorTest, JointOrFootKilometresAway) {
+  ExpectError(EditJoint(AnymalUrdf(), "LF_KFE", "<origin rpy=\"0 0 0\" xyz=\"0 0 0\"/>",
+                        "<origin rpy=\"0 0 0\" xyz=\"0 0 -1e6\"/>"),
+              {"joint 'LF_KFE'", "1000000.285 m"});
+}
+
 TEST(UrdfImportErrorTest, WrongNumberOfMovingJoints) {
   ExpectError(EditJoint(AnymalUrdf(), "LF_KFE", "type=\"revolute\"", "type=\"fixed\""),
               {"11 moving"});
