@@ -280,6 +280,9 @@ CLI::App* AddEvalCommand(CLI::App& app, EvalOptions* o) {
   return cmd;
 }
 
+// Commanded velocities beyond this (m/s, rad/s) are refused: ANYmal walks at ~1 m/s.
+constexpr double kMaxCommand = 10.0;
+
 int RunEval(const EvalOptions& o) {
   if (!(o.episode_length >= 0.0 && o.episode_length <= env::kMaxEpisodeLength)) {
     throw std::invalid_argument("--episode-length: " + Num(o.episode_length) + " s is not in [0, " +
@@ -320,6 +323,12 @@ int RunEval(const EvalOptions& o) {
     const std::vector<double> c = ParseNumbers(o.command, "--command");
     if (c.size() != 3) {
       throw std::invalid_argument("--command: '" + o.command + "' is not vx,vy,yaw or random");
+    }
+    for (const double v : c) {
+      if (!(std::abs(v) <= kMaxCommand)) {
+        throw std::invalid_argument("--command: '" + o.command + "' has a component beyond +-" +
+                                    Num(kMaxCommand) + " (m/s, rad/s)");
+      }
     }
     config.command = {c[0], c[1], c[2]};
   }

@@ -43,10 +43,11 @@ void ParseBounds(const std::string& text, Eigen::VectorXd* lower, Eigen::VectorX
       }
     }
     ok = ok && used_lo == colon && used_hi == item.size() - colon - 1 && std::isfinite(lo) &&
-         std::isfinite(hi) && lo < hi;
+         std::isfinite(hi) && std::isfinite(hi - lo) && lo < hi;
     if (!ok) {
-      throw std::invalid_argument("--bounds " + text + ": entry " + std::to_string(box.size() + 1) +
-                                  " '" + item + "' is not lo:hi with finite numbers lo < hi");
+      throw std::invalid_argument(
+          "--bounds " + text + ": entry " + std::to_string(box.size() + 1) + " '" + item +
+          "' is not lo:hi with finite numbers lo < hi (and a finite width)");
     }
     box.emplace_back(lo, hi);
   }

@@ -16,7 +16,8 @@ TerrainSpec ParseTerrainSpec(const std::string& text) {
     } catch (const std::exception&) {
       used = 0;
     }
-    if (used != value.size() || !(spec.difficulty >= 0.0 && spec.difficulty <= 1.0)) {
+    if (value.empty() || used != value.size() ||
+        !(spec.difficulty >= 0.0 && spec.difficulty <= 1.0)) {
       throw std::invalid_argument("terrain '" + text + "': difficulty '" + value +
                                   "' is not a number in [0, 1]");
     }

@@ -13,6 +13,7 @@
 #include "learning/env/config.h"
 #include "learning/ppo/policy_file.h"
 #include "tools/eval_command.h"
+#include "tools/terrain_spec.h"
 #include "tools/train_command.h"
 
 namespace springbok::tools {
@@ -224,6 +225,14 @@ TEST(TrainCommandTest, ResumedProgressLogHasEachIterationOnce) {
   EXPECT_TRUE(complete);
 }
 
+TEST(TerrainSpecTest, TypeAndOptionalDifficulty) {
+  EXPECT_EQ(ParseTerrainSpec("rough").difficulty, 1.0);
+  EXPECT_EQ(ParseTerrainSpec("stairs_up:0.5").difficulty, 0.5);
+  for (const char* bad : {"rough:", "rough:1.5", "rough:x", "lava:0.5"}) {
+    EXPECT_THROW(ParseTerrainSpec(bad), std::invalid_argument) << bad;
+  }
+}
+
 TEST(EvalCommandTest, RejectsBadDesignsPoliciesAndCommands) {
   const std::string dir = TempDir("eval_errors");
   TrainOptions t;
@@ -276,6 +285,9 @@ TEST(EvalCommandTest, RejectsBadDesignsPoliciesAndCommands) {
   EXPECT_EQ(Slurp(dir + "/eval_summary.csv"), summary);
   bad.out = dir + "/no_such_dir/eval";
   EXPECT_THROW(RunEval(bad), std::runtime_error);
+  bad = e;
+  bad.command = "1e308,0,0";  // gave inf metrics with exit code 0
+  EXPECT_THROW(RunEval(bad), std::invalid_argument);
   // A designs file without a design is an error, not a silent baseline.
   std::ofstream(dir + "/designs.txt") << "# qbar,a,b,phi0\n\n";
   bad = e;
