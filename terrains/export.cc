@@ -82,7 +82,7 @@ TriangleMesh BuildMesh(const Heightfield& hf) {
   return mesh;
 }
 
-PgmInfo WritePgm(const Heightfield& hf, const std::string& path) {
+PgmInfo WritePgm(const Heightfield& hf, std::ostream& out) {
   PgmInfo info{hf.nx(), hf.ny(), hf.min_height(), hf.max_height()};
   const double range = info.z_max - info.z_min;
   std::string header = "P5\n# springbok heightfield: pixel (col, row) = vertex (i, ny-1-row); z = ";
@@ -109,16 +109,20 @@ PgmInfo WritePgm(const Heightfield& hf, const std::string& path) {
       pixels.push_back(static_cast<char>(grey & 0xff));
     }
   }
-  std::ofstream out = OpenAtomic(path);
   out << header;
   out.write(pixels.data(), static_cast<std::streamsize>(pixels.size()));
+  return info;
+}
+
+PgmInfo WritePgm(const Heightfield& hf, const std::string& path) {
+  std::ofstream out = OpenAtomic(path);
+  const PgmInfo info = WritePgm(hf, out);
   CommitAtomic(&out, path);
   return info;
 }
 
-ObjInfo WriteObj(const Heightfield& hf, const std::string& path) {
+ObjInfo WriteObj(const Heightfield& hf, std::ostream& out) {
   const TriangleMesh mesh = BuildMesh(hf);
-  std::ofstream out = OpenAtomic(path);
   std::string line;
   line = "# springbok terrain mesh: world frame, metres, z up\no terrain\n";
   out << line;
@@ -135,8 +139,14 @@ ObjInfo WriteObj(const Heightfield& hf, const std::string& path) {
   for (const std::array<int, 3>& t : mesh.triangles) {
     out << "f " << t[0] + 1 << ' ' << t[1] + 1 << ' ' << t[2] + 1 << '\n';
   }
-  CommitAtomic(&out, path);
   return {mesh.vertices.size(), mesh.triangles.size()};
+}
+
+ObjInfo WriteObj(const Heightfield& hf, const std::string& path) {
+  std::ofstream out = OpenAtomic(path);
+  const ObjInfo info = WriteObj(hf, out);
+  CommitAtomic(&out, path);
+  return info;
 }
 
 }  // namespace springbok::terrains

@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -41,6 +42,8 @@ struct PgmInfo {
 /// per vertex: grey = round(65535 (z - z_min) / (z_max - z_min)) with the field's own z range
 /// (all 0 for a flat field). A header comment records z_min, z_max and the cell size.
 PgmInfo WritePgm(const Heightfield& hf, const std::string& path);
+/// The same into a binary stream (e.g. one of an AtomicFiles set).
+PgmInfo WritePgm(const Heightfield& hf, std::ostream& out);
 
 /// Summary of a written mesh.
 struct ObjInfo {
@@ -51,6 +54,7 @@ struct ObjInfo {
 /// Writes BuildMesh(hf) as a Wavefront OBJ (`v x y z` lines in metres, world frame, z up, then
 /// 1-based `f a b c` lines), with shortest round-trip decimal numbers.
 ObjInfo WriteObj(const Heightfield& hf, const std::string& path);
+/// The same into a stream.
+ObjInfo WriteObj(const Heightfield& hf, std::ostream& out);
 
 }  // namespace springbok::terrains
-

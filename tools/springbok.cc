@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "terrains/atomic_file.h"
 #include "terrains/export.h"
 #include "terrains/generators.h"
 #include "tools/eval_command.h"
@@ -75,8 +76,10 @@ int RunTerrain(const TerrainOptions& options) {
   const terrains::Heightfield hf = terrains::Generate(type, options.params);
   const std::string pgm = options.out + ".pgm";
   const std::string obj = options.out + ".obj";
-  terrains::WritePgm(hf, pgm);
-  terrains::WriteObj(hf, obj);
+  terrains::AtomicFiles files;  // the image and the mesh replaced together
+  terrains::WritePgm(hf, files.Open(pgm));
+  terrains::WriteObj(hf, files.Open(obj));
+  files.Commit();
   std::printf(
       "terrain %s, difficulty %.2f, seed %llu: %d x %d vertices at %.3f m, heights "
       "[%.3f, %.3f] m -> %s, %s\n",
