@@ -617,7 +617,7 @@ engine::Model ImportUrdfString(const std::string& xml, const std::string& source
     // A mass distribution's principal moments satisfy the triangle inequality (I1 + I2 >= I3,
     // each is an integral of a sum of two squared coordinates). Checked on the lumped body: a
     // part's rounded-off inertia may break it (ANYmal C's hatch), the lumped one must not.
-    if (lambda[0] + lambda[1] < (1.0 - 1e-9) * lambda[2]) {
+    if (lambda[0] + lambda[1] < (1.0 - 1e-6) * lambda[2]) {  // (inertias printed to ~6 digits)
       Fail(source, what + " (links " + NameList(body_links[b]) +
                        ") has principal moments of inertia " + Num(lambda[0]) + ", " +
                        Num(lambda[1]) + ", " + Num(lambda[2]) +

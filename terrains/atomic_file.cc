@@ -1,5 +1,7 @@
 #include "terrains/atomic_file.h"
 
+#include <unistd.h>
+
 #include <filesystem>
 #include <stdexcept>
 #include <system_error>
@@ -51,30 +53,54 @@ void AtomicFiles::Commit() {
     f->out.close();
     if (!ok) throw std::runtime_error("write to '" + f->path + ".tmp' failed");
   }
-  // The previous files are moved aside first and put back if any rename fails, so that the set
-  // is replaced whole or not at all.
-  std::vector<std::string> moved_aside, placed;
+  // Each new file is renamed over its path (atomic, so the path always holds a whole file); the
+  // previous one is kept under a second name (a hard link, or a copy) until all are in place,
+  // and put back if a later one fails, so that the set is replaced whole or not at all.
+  const std::string backup_suffix = ".bak-" + std::to_string(::getpid());
+  struct Placed {
+    std::string path;
+    bool had_previous;
+  };
+  std::vector<Placed> placed;
   std::error_code ec;
   const auto roll_back = [&](const std::string& why) {
     std::error_code ignored;
-    for (const std::string& path : placed) std::filesystem::remove(path, ignored);
-    for (const std::string& path : moved_aside) {
-      std::filesystem::rename(path + ".old", path, ignored);
+    for (const Placed& p : placed) {
+      if (p.had_previous) {
+        std::filesystem::rename(p.path + backup_suffix, p.path, ignored);
+      } else {
+        std::filesystem::remove(p.path, ignored);
+      }
     }
     throw std::runtime_error(why + ": " + ec.message() + " (the previous files are kept)");
   };
   for (const auto& f : files_) {
-    if (!std::filesystem::exists(f->path)) continue;
-    std::filesystem::rename(f->path, f->path + ".old", ec);
-    if (ec) roll_back("cannot move '" + f->path + "' aside");
-    moved_aside.push_back(f->path);
-  }
-  for (const auto& f : files_) {
+    const bool had_previous = std::filesystem::exists(f->path);
+    if (had_previous) {
+      if (std::filesystem::is_directory(f->path)) {
+        ec = std::make_error_code(std::errc::is_a_directory);
+        roll_back("cannot replace '" + f->path + "'");
+      }
+      const std::string backup = f->path + backup_suffix;
+      std::filesystem::create_hard_link(f->path, backup, ec);
+      if (ec) {
+        ec.clear();
+        std::filesystem::copy_file(f->path, backup,
+                                   std::filesystem::copy_options::overwrite_existing, ec);
+      }
+      if (ec) roll_back("cannot keep a copy of '" + f->path + "'");
+    }
     std::filesystem::rename(f->path + ".tmp", f->path, ec);
-    if (ec) roll_back("cannot rename '" + f->path + ".tmp' to '" + f->path + "'");
-    placed.push_back(f->path);
+    if (ec) {
+      std::error_code ignored;
+      if (had_previous) std::filesystem::remove(f->path + backup_suffix, ignored);
+      roll_back("cannot rename '" + f->path + ".tmp' to '" + f->path + "'");
+    }
+    placed.push_back({f->path, had_previous});
   }
-  for (const std::string& path : moved_aside) std::filesystem::remove(path + ".old", ec);
+  for (const Placed& p : placed) {
+    if (p.had_previous) std::filesystem::remove(p.path + backup_suffix, ec);
+  }
   files_.clear();
 }
 

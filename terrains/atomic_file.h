@@ -19,8 +19,10 @@ void CommitAtomic(std::ofstream* out, const std::string& path);
 
 /// A set of files replaced together: each is written to `path`.tmp (opened at once, so that an
 /// unwritable location fails before any work), and Commit() renames them into place only after
-/// all were written. A failure before the renames leaves every previous file as it was; the
-/// temporaries of an uncommitted set are removed on destruction.
+/// all were written, keeping each previous file under a second name until the last is in place
+/// and putting them back if a rename fails. A failure leaves every previous file as it was (a
+/// kill during Commit may leave the first files of the set new); the temporaries of an
+/// uncommitted set are removed on destruction. A directory at a path is refused.
 class AtomicFiles {
  public:
   AtomicFiles() = default;

@@ -97,6 +97,10 @@ env::EnvConfig EvaluationTask(const ppo::LoadedPolicy& loaded, const EvalOptions
     TrainConfig base = DefaultTrainConfig(c.task);
     base.env = c;
     c = LoadTrainConfig(o.config_file, base).env;
+    if (!o.task.empty() && c.task != o.task) {
+      throw std::invalid_argument("--config " + o.config_file + " sets task '" + c.task +
+                                  "' but --task is '" + o.task + "'; drop one");
+    }
   }
   if (o.episode_length > 0.0) c.termination.episode_length_s = o.episode_length;
   if (!o.terrain.empty()) {

@@ -159,7 +159,8 @@ OptimizeConfig ReadOptimizeConfig(const CLI::App& cmd) {
   c.seed = cmd.get_option("--seed")->as<std::uint64_t>();
   c.out = cmd.get_option("--out")->as<std::string>();
   if (cmd.get_option("--state")->count()) c.state = cmd.get_option("--state")->as<std::string>();
-  if (!c.state.empty() && std::filesystem::path(c.state) == std::filesystem::path(c.out)) {
+  if (!c.state.empty() &&
+      std::filesystem::weakly_canonical(c.state) == std::filesystem::weakly_canonical(c.out)) {
     throw std::invalid_argument("optimize: --state and --out are both '" + c.out +
                                 "'; the state would overwrite the trace");
   }

@@ -395,6 +395,12 @@ int RunTrain(const TrainOptions& o) {
           "train --resume: the run in '" + o.out + "' has seed " + std::to_string(c.runner.seed) +
           " (its random state is in the checkpoint); drop --seed " + std::to_string(o.seed));
     }
+    if (!o.init.empty()) {
+      throw std::invalid_argument(
+          "train --resume: the run continues from its checkpoint; drop "
+          "--init " +
+          o.init);
+    }
     checkpoint = LastCheckpoint(o.out, &checkpoint_iteration);
     if (checkpoint.empty()) {
       throw std::invalid_argument("train --resume: no model_<it>.ckpt in '" + o.out + "'");
@@ -466,10 +472,26 @@ int RunTrain(const TrainOptions& o) {
     terrains::CommitAtomic(&file, config_path);
   }
   g_stop.store(false);
-  std::signal(SIGINT, OnInterrupt);
   const auto start = std::chrono::steady_clock::now();
-  runner.Learn(remaining, &g_stop);
-  std::signal(SIGINT, SIG_DFL);
+  {
+    struct InterruptScope {  // Ctrl-C stops after the iteration, until Learn returns or throws
+      InterruptScope() { std::signal(SIGINT, OnInterrupt); }
+      ~InterruptScope() { std::signal(SIGINT, SIG_DFL); }
+    } interrupt;
+    try {
+      runner.Learn(remaining, &g_stop);
+    } catch (...) {
+      // A new run that fails before its first checkpoint (e.g. a diverged update) leaves --out
+      // as a failed start does: empty, so that the corrected command can use it.
+      int it = -1;
+      if (!o.resume && LastCheckpoint(o.out, &it).empty()) {
+        std::error_code ec;
+        fs::remove(config_path, ec);
+        fs::remove(o.out + "/progress.csv", ec);
+      }
+      throw;
+    }
+  }
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   double collect = 0.0, update = 0.0;

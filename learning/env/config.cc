@@ -209,16 +209,24 @@ void Assign(const Field& field, const YAML::Node& n, std::string_view source) {
   std::visit(Visitor{n, source, key}, field.ptr);
 }
 
+// A configuration has a few hundred keys; aliases can make a tiny file expand to billions (an
+// alias of a mapping of aliases ...), so the walk below gives up past this many.
+constexpr int kMaxConfigKeys = 10000;
+
 // Keys of the mapping `map` under `prefix`: each at most once in one mapping, and each leaf (a
 // value that is not a mapping) at most once however it is spelt, dotted or nested.
 void CheckUniqueKeys(const YAML::Node& map, const std::string& prefix, std::string_view source,
-                     std::set<std::string>* leaves) {
+                     std::set<std::string>* leaves, int* visited) {
   std::set<std::string> here;
   for (const auto& kv : map) {
+    if (++*visited > kMaxConfigKeys) {
+      throw ConfigError(Where(source) + ": more than " + std::to_string(kMaxConfigKeys) +
+                        " keys (with aliases expanded); not a configuration");
+    }
     const std::string key = prefix + As<std::string>(kv.first, source, prefix + "?", "a key");
     if (!here.insert(key).second) Fail(source, key, NodeText(kv.second), "given twice");
     if (kv.second.IsMap()) {
-      CheckUniqueKeys(kv.second, key + ".", source, leaves);
+      CheckUniqueKeys(kv.second, key + ".", source, leaves, visited);
     } else if (!leaves->insert(key).second) {
       Fail(source, key, NodeText(kv.second), "given twice (dotted and nested)");
     }
@@ -398,13 +406,16 @@ void CheckConfigYaml(const std::string& yaml, std::string_view source) {
   } catch (const YAML::Exception& e) {
     throw ConfigError(Where(source) + ": not valid YAML: " + e.what());
   }
+  // Empty documents (a trailing "---", or one holding only comments) do not count.
+  std::erase_if(documents, [](const YAML::Node& d) { return d.IsNull(); });
   if (documents.size() > 1) {
     throw ConfigError(Where(source) + ": " + std::to_string(documents.size()) +
                       " YAML documents (---); a configuration is one mapping");
   }
   if (documents.size() == 1 && documents[0].IsMap()) {
     std::set<std::string> leaves;
-    CheckUniqueKeys(documents[0], "", source, &leaves);
+    int visited = 0;
+    CheckUniqueKeys(documents[0], "", source, &leaves, &visited);
   }
 }
 

@@ -58,16 +58,25 @@ void WriteNormalizers(const ActorCritic& ac, CheckpointWriter* w) {
 }
 
 void ReadNormalizers(CheckpointReader* r, ActorCritic* ac) {
-  for (RunningNormalizer* n : {&ac->obs_normalizer, &ac->privileged_normalizer}) {
+  for (const bool privileged : {false, true}) {
+    RunningNormalizer* n = privileged ? &ac->privileged_normalizer : &ac->obs_normalizer;
+    const std::string name = privileged ? "privileged_normalizer" : "obs_normalizer";
     r->Doubles("normalizer.mean", n->mean.data(), n->mean.size());
     r->Doubles("normalizer.var", n->var.data(), n->var.size());
     n->count = r->F64("normalizer.count");
-    if (!n->mean.allFinite()) r->Fail("field 'normalizer.mean': not finite");
-    if (!n->var.allFinite() || (n->var.array() < 0.0).any()) {
-      r->Fail("field 'normalizer.var': not finite and >= 0");
+    for (Eigen::Index k = 0; k < n->mean.size(); ++k) {
+      if (!std::isfinite(n->mean[k])) {
+        r->Fail(name + ".mean[" + std::to_string(k) + "] = " + std::to_string(n->mean[k]) +
+                ": not finite");
+      }
+      if (!(std::isfinite(n->var[k]) && n->var[k] >= 0.0)) {
+        r->Fail(name + ".var[" + std::to_string(k) + "] = " + std::to_string(n->var[k]) +
+                ": a variance must be finite and non-negative");
+      }
     }
     if (!(std::isfinite(n->count) && n->count >= 0.0)) {
-      r->Fail("field 'normalizer.count': " + std::to_string(n->count) + " is not finite and >= 0");
+      r->Fail(name + ".count = " + std::to_string(n->count) +
+              ": a sample count must be finite and non-negative");
     }
   }
 }

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <sstream>
 #include <stdexcept>
 
 #include "learning/nn/gaussian.h"
@@ -249,35 +250,72 @@ void Runner::SaveRunFiles() const {
 
 namespace {
 
+// The progress log's header row for these metric columns.
+std::string LogHeader(const std::vector<std::string>& metric_names) {
+  std::string header =
+      "iteration,total_steps,samples_per_second,collect_seconds,update_seconds,"
+      "mean_reward,mean_episode_length,value_loss,surrogate_loss,entropy,kl,"
+      "learning_rate,action_std,grad_norm,eta_seconds";
+  for (const std::string& name : metric_names) header += ',' + name;
+  return header;
+}
+
+// Reads one line without its '\r' (a log copied through Windows); false at the end.
+bool GetLine(std::istream& in, std::string* line) {
+  if (!std::getline(in, *line)) return false;
+  if (!line->empty() && line->back() == '\r') line->pop_back();
+  return true;
+}
+
+// Throws, naming the file and the first differing column, unless the log at `path` is missing,
+// empty, or has `header` (the columns this run logs).
+void CheckLogHeader(const std::string& path, const std::string& header) {
+  std::ifstream in(path);
+  std::string line;
+  if (!in || !GetLine(in, &line) || line == header) return;
+  std::istringstream have(line), want(header);
+  std::string a, b;
+  int column = 1;
+  while (std::getline(have, a, ',') && std::getline(want, b, ',') && a == b) ++column;
+  throw std::runtime_error(path + ": not this run's progress log (column " +
+                           std::to_string(column) + " is '" + a + "', this run logs '" + b +
+                           "'); move it away to resume");
+}
+
 // A resumed run's log: keeps the header and the complete rows of the iterations before
 // `iteration`, the one about to be logged. A run stopped after its last checkpoint logged
 // iterations that are now run again, and one killed mid-write may have left half a row; both
 // would otherwise stay in the file. The file is replaced whole (written beside it, renamed).
 void KeepLoggedRowsBefore(const std::string& path, const std::string& header, int iteration) {
+  CheckLogHeader(path, header);
   std::ifstream in(path);
   std::string line;
-  if (!in || !std::getline(in, line) || line != header) {
-    throw std::runtime_error(path +
-                             ": not this run's progress log (its header differs from the "
-                             "columns logged now); move it away to resume");
-  }
+  GetLine(in, &line);
   std::string kept = header + '\n';
-  while (std::getline(in, line)) {
+  while (GetLine(in, &line)) {
     if (in.eof()) break;  // no newline: a row cut short
     char* end = nullptr;
     const long logged = std::strtol(line.c_str(), &end, 10);
-    if (end == line.c_str() || *end != ',' || logged >= iteration) break;
+    if (end == line.c_str() || *end != ',' || logged >= iteration) continue;  // garbled or later
     kept += line + '\n';
   }
   in.close();
   const std::string tmp = path + ".tmp";
+  std::error_code ec;
   {
     std::ofstream out(tmp, std::ios::trunc);
     out << kept;
     out.flush();
-    if (!out) throw std::runtime_error("runner.log_dir: cannot write '" + tmp + "'");
+    if (!out) {
+      std::filesystem::remove(tmp, ec);
+      throw std::runtime_error("runner.log_dir: cannot write '" + tmp + "'");
+    }
   }
-  std::filesystem::rename(tmp, path);
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::filesystem::remove(tmp, ec);
+    throw std::runtime_error("runner.log_dir: cannot replace '" + path + "'");
+  }
 }
 
 }  // namespace
@@ -296,12 +334,9 @@ void Runner::WriteLog(const IterationLog& log, int remaining) {
   if (!csv_.is_open()) {
     std::filesystem::create_directories(config_.log_dir);
     const std::string path = config_.log_dir + "/progress.csv";
-    std::string header =
-        "iteration,total_steps,samples_per_second,collect_seconds,update_seconds,"
-        "mean_reward,mean_episode_length,value_loss,surrogate_loss,entropy,kl,"
-        "learning_rate,action_std,grad_norm,eta_seconds";
-    for (const std::string& name : spec_.metric_names) header += ',' + name;
-    const bool fresh = !std::filesystem::exists(path) || log.iteration == 1;
+    const std::string header = LogHeader(spec_.metric_names);
+    const bool fresh = !std::filesystem::exists(path) || std::filesystem::file_size(path) == 0 ||
+                       log.iteration == 1;
     if (!fresh) KeepLoggedRowsBefore(path, header, log.iteration);
     csv_.open(path, fresh ? std::ios::trunc : std::ios::app);
     if (!csv_) throw std::runtime_error("runner.log_dir: cannot write '" + path + "'");
@@ -381,6 +416,10 @@ void Runner::LoadCheckpoint(const std::string& path) {
   CheckFiniteParameters(r, ac);
   r.Floats("adam.m", adam.m.data(), adam.m.size());
   r.Floats("adam.v", adam.v.data(), adam.v.size());
+  if (!adam.m.allFinite()) r.Fail("field 'adam.m': not finite");
+  if (!adam.v.allFinite() || (adam.v.array() < 0.0f).any()) {
+    r.Fail("field 'adam.v': not finite and non-negative");
+  }
   adam.step = r.I64("adam.step");
   ReadNormalizers(&r, &ac);
   std::mt19937_64 rng;
@@ -400,6 +439,11 @@ void Runner::LoadCheckpoint(const std::string& path) {
   r.Doubles("window.lengths", lengths.data(), window);
   const std::string env_state = r.Bytes("env_state");
   r.ExpectEnd();
+  // The log the resumed run appends to must have its columns (checked before anything of the
+  // run is written; Learn then drops the rows after the checkpoint).
+  if (!config_.log_dir.empty()) {
+    CheckLogHeader(config_.log_dir + "/progress.csv", LogHeader(spec_.metric_names));
+  }
   env_->LoadState(env_state);
 
   iteration_ = iteration;

@@ -130,11 +130,11 @@ TEST(PolicyFileTest, NonFiniteValuesAndHugeArchitecturesAreRejected) {
   bad = ac;
   bad.obs_normalizer.var[1] = -1.0;
   SavePolicy(bad, dir + "/negative_var.bin");
-  ExpectLoadError(dir + "/negative_var.bin", "normalizer.var");
+  ExpectLoadError(dir + "/negative_var.bin", "obs_normalizer.var[1] = -1");
   bad = ac;
   bad.privileged_normalizer.count = std::numeric_limits<double>::infinity();
   SavePolicy(bad, dir + "/inf_count.bin");
-  ExpectLoadError(dir + "/inf_count.bin", "normalizer.count");
+  ExpectLoadError(dir + "/inf_count.bin", "privileged_normalizer.count = inf");
 
   ActorCriticConfig huge = SmallConfig();
   huge.actor_hidden = {1 << 30, 1 << 30};

@@ -428,6 +428,10 @@ TEST(UrdfImportErrorTest, ElementsNestedTooDeep) {
   std::string deep = "<robot name=\"r\">";
   for (int k = 0; k < 200000; ++k) deep += "<a>";
   ExpectError(deep, {"nested more than 256 deep"});
+  // A '/>' inside a quoted attribute does not close the element.
+  std::string quoted = "<robot name=\"r\">";
+  for (int k = 0; k < 300; ++k) quoted += "<a x=\"/>\">";
+  ExpectError(quoted, {"nested more than 256 deep"});
   std::string nested;
   for (int k = 0; k < 250; ++k) nested += "<a x=\"1>2\"><!-- <b> --><![CDATA[<c>]]>";
   for (int k = 0; k < 250; ++k) nested += "</a>";

@@ -223,9 +223,21 @@ TEST(AtomicFilesTest, ReplacesTheSetTogetherOrLeavesItAsItWas) {
     EXPECT_THROW(files.Open(dir + "/missing/c.txt"), std::runtime_error);
   }  // abandoned: its temporaries go
   EXPECT_EQ(ReadAll(a), "new a");
+  // A rename that fails after the first file of the set is in place puts that one back: a's
+  // previous content, the directory that took b's place untouched.
+  {
+    AtomicFiles files;
+    files.Open(a) << "newest a";
+    files.Open(b) << "newest b";
+    std::filesystem::remove(b);
+    std::filesystem::create_directories(b + "/inside");
+    EXPECT_THROW(files.Commit(), std::runtime_error);
+  }
+  EXPECT_EQ(ReadAll(a), "new a");
+  EXPECT_TRUE(std::filesystem::is_directory(b + "/inside"));
   int entries = 0;
   for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir)) ++entries;
-  EXPECT_EQ(entries, 3) << "a .tmp or .old file was left behind";
+  EXPECT_EQ(entries, 3) << "a temporary or backup file was left behind";
 }
 
 }  // namespace

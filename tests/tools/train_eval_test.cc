@@ -198,8 +198,37 @@ TEST(TrainCommandTest, FailedStartsAndResumesLeaveTheRunAsItWas) {
   EXPECT_EQ(RunTrain(bad), 0);
   EXPECT_EQ(Slurp(o.out + "/config.yaml"), config);
   bad = resume;
+  bad.init = o.out + "/policy.bin";  // a resumed run continues from its checkpoint
+  EXPECT_THROW(RunTrain(bad), std::invalid_argument);
+  // A progress log with other columns is refused before anything is written.
+  const std::string log = Slurp(o.out + "/progress.csv");
+  std::ofstream(o.out + "/progress.csv") << "iteration,total_steps,something_else\n1,30,2\n";
+  EXPECT_THROW(RunTrain(resume), std::runtime_error);
+  EXPECT_EQ(Slurp(o.out + "/config.yaml"), config);
+  std::ofstream(o.out + "/progress.csv") << log;
+  bad = resume;
   bad.task = "flat";  // the run's own task may be named
   EXPECT_EQ(RunTrain(bad), 0);
+}
+
+// A new run whose update diverges before its first checkpoint (here a finite but absurd reward
+// weight overflows the returns) stops with an error and leaves --out as a failed start does.
+TEST(TrainCommandTest, DivergedUpdateStopsWithoutSavingIt) {
+  const std::string dir = TempDir("diverged");
+  TrainOptions o;
+  o.config_file = TinyConfig(dir);
+  std::ofstream(o.config_file, std::ios::app) << "rewards.tracking_lin_vel: 1.0e36\n";
+  o.quiet = true;
+  o.eval_episodes = 0;
+  o.out = dir + "/run";
+  try {
+    RunTrain(o);
+    ADD_FAILURE() << "no error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("not finite"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(o.out + "/config.yaml"));
+  EXPECT_FALSE(fs::exists(o.out + "/policy.bin"));
 }
 
 // A run killed after its last checkpoint had logged iterations it runs again on resuming, and a

@@ -128,6 +128,16 @@ TEST(EnvConfigTest, KeysGivenTwiceAndSecondDocumentsAreErrors) {
   ExpectError("rewards: {torque: -1.0e-5}\nnum_envs: 8\nrewards: {sigma_lin: 0.3}\n",
               {"rewards", "given twice"});
   ExpectError("num_envs: 8\n---\nnum_envs: 16\n", {"test.yaml", "2 YAML documents"});
+  EXPECT_EQ(ParseEnvConfig("num_envs: 8\n---\n# nothing\n", "ok.yaml").num_envs, 8);
+  // Aliases of mappings of aliases: a few hundred bytes that expand to 10^10 keys.
+  std::string laughs = "l0: &l0 {a: 1, b: 1, c: 1, d: 1, e: 1, f: 1, g: 1, h: 1, i: 1, j: 1}\n";
+  for (int k = 1; k < 10; ++k) {
+    const std::string p = "*l" + std::to_string(k - 1);
+    laughs += "l" + std::to_string(k) + ": &l" + std::to_string(k) + " {a: " + p + ", b: " + p +
+              ", c: " + p + ", d: " + p + ", e: " + p + ", f: " + p + ", g: " + p + ", h: " + p +
+              ", i: " + p + ", j: " + p + "}\n";
+  }
+  ExpectError(laughs, {"test.yaml", "more than 10000 keys"});
   EXPECT_EQ(ParseEnvConfig("rewards: {torque: -1.0e-5}\nrewards.sigma_lin: 0.3\n", "ok.yaml")
                 .rewards.sigma_lin,
             0.3);
