@@ -317,6 +317,19 @@ TEST(EvalCommandTest, RejectsBadDesignsPoliciesAndCommands) {
   bad = e;
   bad.command = "1e308,0,0";  // gave inf metrics with exit code 0
   EXPECT_THROW(RunEval(bad), std::invalid_argument);
+  // A policy whose input sizes fit no task is refused before the rollouts, naming its file.
+  ppo::ActorCriticConfig odd = ppo::LoadPolicy(e.policy).policy.config;
+  odd.privileged_dim = 50;
+  ppo::SavePolicy(ppo::MakeActorCritic(odd, 1), dir + "/odd.bin");
+  bad = e;
+  bad.policy = dir + "/odd.bin";
+  try {
+    RunEval(bad);
+    ADD_FAILURE() << "no error";
+  } catch (const std::invalid_argument& err) {
+    EXPECT_NE(std::string(err.what()).find(dir + "/odd.bin: the policy's sizes"), std::string::npos)
+        << err.what();
+  }
   // A designs file without a design is an error, not a silent baseline.
   std::ofstream(dir + "/designs.txt") << "# qbar,a,b,phi0\n\n";
   bad = e;
