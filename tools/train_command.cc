@@ -397,9 +397,7 @@ int RunTrain(const TrainOptions& o) {
     }
     if (!o.init.empty()) {
       throw std::invalid_argument(
-          "train --resume: the run continues from its checkpoint; drop "
-          "--init " +
-          o.init);
+          "train --resume: the run continues from its checkpoint; drop --init " + o.init);
     }
     checkpoint = LastCheckpoint(o.out, &checkpoint_iteration);
     if (checkpoint.empty()) {

@@ -70,14 +70,17 @@ class Runner {
 
   /// Runs num_iterations more iterations. If `stop` becomes true (e.g. from a SIGINT handler),
   /// returns after the current iteration; either way a checkpoint is written at the end (with a
-  /// log_dir). Returns the number of iterations run.
+  /// log_dir). Returns the number of iterations run. Throws std::runtime_error, writing
+  /// nothing, if an update's losses or weights are not finite; the runner then holds the
+  /// diverged state and must not be saved or used further (reload a checkpoint).
   int Learn(int num_iterations, const std::atomic<bool>* stop = nullptr);
 
   /// Writes the complete state (see above) atomically to `path`.
   void SaveCheckpoint(const std::string& path) const;
   /// Restores a state written by SaveCheckpoint() with the same configuration. On any error
-  /// (checkpoint.h, or a configuration mismatch naming the key) throws and leaves this runner and
-  /// the environment unchanged.
+  /// (checkpoint.h, a configuration mismatch naming the key, non-finite weights or optimiser
+  /// state, or a progress.csv in log_dir whose columns are not this run's) throws and leaves
+  /// this runner and the environment unchanged.
   void LoadCheckpoint(const std::string& path);
 
   /// Starts from another policy's weights, log std and normalisers (e.g. a flat-ground teacher
