@@ -88,6 +88,7 @@ env::EnvConfig EvaluationTask(const ppo::LoadedPolicy& loaded, const EvalOptions
       c.observation = trained.observation;
       c.cam = trained.cam;
       c.design_bounds = trained.design_bounds;
+      c.robot = trained.robot;
     }
   }
   // The policy's own input size says whether it observes the height scan (a policy saved before
@@ -103,6 +104,7 @@ env::EnvConfig EvaluationTask(const ppo::LoadedPolicy& loaded, const EvalOptions
     }
   }
   if (o.episode_length > 0.0) c.termination.episode_length_s = o.episode_length;
+  if (!o.robot.empty()) c.robot = fs::absolute(o.robot).string();
   if (!o.terrain.empty()) {
     try {
       c.curriculum.columns = {terrains::ParseTerrainType(o.terrain)};
@@ -249,6 +251,8 @@ CLI::App* AddEvalCommand(CLI::App& app, EvalOptions* o) {
       ->required()
       ->check(CLI::ExistingFile);
   cmd->add_option("--task", o->task, "task preset (default: the policy's training task)");
+  cmd->add_option("--robot", o->robot, "robot URDF file (default: the policy's training robot)")
+      ->check(CLI::ExistingFile);
   cmd->add_option("--config", o->config_file, "YAML overrides of the task")
       ->check(CLI::ExistingFile);
   cmd->add_option("--design", o->designs,
@@ -351,9 +355,11 @@ int RunEval(const EvalOptions& o) {
     throw std::invalid_argument("--out: '" + o.out + "' is not a file prefix (e.g. runs/eval)");
   }
   EvalOutputs outputs(o.out);  // an unwritable location fails here, before the rollouts
-  std::printf("springbok eval: %s on task %s, %zu designs x %d episodes of %.3g s, command %s\n",
-              o.policy.c_str(), task.task.c_str(), designs.size(), o.episodes,
-              task.termination.episode_length_s, o.command.c_str());
+  std::printf(
+      "springbok eval: %s on task %s (robot %s), %zu designs x %d episodes of %.3g s, command "
+      "%s\n",
+      o.policy.c_str(), task.task.c_str(), task.robot.c_str(), designs.size(), o.episodes,
+      task.termination.episode_length_s, o.command.c_str());
   std::string columns;
   for (const terrains::TerrainType t : task.curriculum.columns) {
     columns += (columns.empty() ? "" : ", ") + std::string(terrains::TerrainTypeName(t));

@@ -25,6 +25,7 @@ namespace springbok::tools {
 struct EvalOptions {
   std::string policy;                ///< policy.bin or a runner checkpoint (required).
   std::string task;                  ///< task preset; default: the policy's training task.
+  std::string robot;                 ///< URDF file; default: the policy's training robot.
   std::string config_file;           ///< YAML overrides of the task.
   std::vector<std::string> designs;  ///< qbar,a,b,phi0 | baseline | first-principles
   std::string designs_file;

@@ -336,6 +336,9 @@ CLI::App* AddTrainCommand(CLI::App& app, TrainOptions* o) {
                   "architecture, or fewer privileged features: a flat teacher can start a "
                   "height-scan run)")
       ->check(CLI::ExistingFile);
+  cmd->add_option("--robot", o->robot,
+                  "robot URDF file (default: the configuration's robot key, the built-in ANYmal C)")
+      ->check(CLI::ExistingFile);
   cmd->add_flag("--shipped", o->shipped,
                 "skip training: evaluate the teacher shipped for --task (policies/)");
   return cmd;
@@ -399,6 +402,10 @@ int RunTrain(const TrainOptions& o) {
       throw std::invalid_argument(
           "train --resume: the run continues from its checkpoint; drop --init " + o.init);
     }
+    if (!o.robot.empty() && fs::absolute(o.robot).string() != c.env.robot) {
+      throw std::invalid_argument("train --resume: the run in '" + o.out + "' trains robot '" +
+                                  c.env.robot + "'; drop --robot " + o.robot);
+    }
     checkpoint = LastCheckpoint(o.out, &checkpoint_iteration);
     if (checkpoint.empty()) {
       throw std::invalid_argument("train --resume: no model_<it>.ckpt in '" + o.out + "'");
@@ -413,6 +420,7 @@ int RunTrain(const TrainOptions& o) {
     if (!o.config_file.empty()) c = LoadTrainConfig(o.config_file, c);
   }
   if (o.iterations > 0) c.iterations = o.iterations;
+  if (!o.robot.empty()) c.env.robot = fs::absolute(o.robot).string();  // resumable from anywhere
   if (o.envs > 0) c.env.num_envs = o.envs;
   if (o.threads >= 0) c.env.threads = o.threads;
   if (o.seed >= 0) c.runner.seed = static_cast<std::uint64_t>(o.seed);
@@ -424,9 +432,10 @@ int RunTrain(const TrainOptions& o) {
   const std::string resolved = ToYaml(c);
   c.runner.policy_metadata = resolved;
   std::printf(
-      "springbok train: task %s, %d environments x %d steps per iteration, %d iterations%s\n",
-      c.env.task.c_str(), c.env.num_envs, c.runner.num_steps_per_env, c.iterations,
-      o.resume ? " (resuming)" : "");
+      "springbok train: task %s, robot %s, %d environments x %d steps per iteration, %d "
+      "iterations%s\n",
+      c.env.task.c_str(), c.env.robot.c_str(), c.env.num_envs, c.runner.num_steps_per_env,
+      c.iterations, o.resume ? " (resuming)" : "");
   std::printf("--- resolved configuration (saved as %s) ---\n%s---\n", config_path.c_str(),
               resolved.c_str());
   std::fflush(stdout);

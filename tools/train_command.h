@@ -73,6 +73,7 @@ struct TrainOptions {
       100;  ///< after training: episodes per design of the closing evaluation (0: none)
   bool shipped = false;  ///< no training: evaluate the shipped teacher of the task instead
   std::string init;      ///< start from this policy's weights (policy.bin or checkpoint)
+  std::string robot;     ///< URDF file; "" keeps the configuration's (the built-in ANYmal C)
 };
 
 /// The teacher shipped with the project for a task ("<source>/policies/<task>_teacher.bin"), or

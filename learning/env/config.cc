@@ -41,6 +41,7 @@ std::vector<Field> Fields(EnvConfig* c) {
   auto& cu = c->curriculum;
   return {
       {"task", &c->task, "preset the config starts from (standing, payload, stairs, flat, rough)"},
+      {"robot", &c->robot, "anymal_c (built in) or the path of a URDF file"},
       {"num_envs", &c->num_envs, "number of environments N"},
       {"physics_dt", &c->physics_dt, "physics time step (s)"},
       {"substeps", &c->substeps, "physics steps per policy step"},
@@ -140,7 +141,11 @@ std::string ValueString(const FieldPtr& p) {
     std::string operator()(double* x) const { return Num(*x); }
     std::string operator()(int* x) const { return std::to_string(*x); }
     std::string operator()(bool* x) const { return *x ? "true" : "false"; }
-    std::string operator()(std::string* x) const { return *x; }
+    std::string operator()(std::string* x) const {  // quoted where YAML needs it (a path)
+      YAML::Emitter e;
+      e << *x;
+      return e.c_str();
+    }
     std::string operator()(std::uint64_t* x) const { return std::to_string(*x); }
     std::string operator()(RangeRef x) const { return RangeText(*x.lo, *x.hi); }
     std::string operator()(std::vector<terrains::TerrainType>* x) const {
@@ -312,6 +317,7 @@ EnvConfig TaskConfig(std::string_view task) {
 }
 
 void ValidateEnvConfig(const EnvConfig& c, std::string_view s) {
+  if (c.robot.empty()) Fail(s, "robot", "''", "expected anymal_c or the path of a URDF file");
   if (c.num_envs < 1 || c.num_envs > kMaxEnvs) {
     Fail(s, "num_envs", std::to_string(c.num_envs),
          "must be in [1, " + std::to_string(kMaxEnvs) + "]");

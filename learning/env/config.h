@@ -114,7 +114,10 @@ struct ObservationConfig {
 };
 
 struct EnvConfig {
-  std::string task = "flat";      ///< preset this config started from.
+  std::string task = "flat";  ///< preset this config started from.
+  /// The robot: "anymal_c" (the built-in ANYmal C) or the path of a URDF file
+  /// (robots/urdf_import.h), read when the environment is built.
+  std::string robot = "anymal_c";
   int num_envs = 1;               ///< N environments.
   double physics_dt = 0.005;      ///< engine step (s).
   int substeps = 4;               ///< physics steps per policy step (50 Hz by default).

@@ -29,13 +29,16 @@ LegGeometry MakeLegGeometry(const engine::Model& model) {
   LegGeometry g;
   for (int l = 0; l < engine::kNumLegs; ++l) {
     const int j = 3 * l;
-    const bool ok = (model.joint_axis[j] - Vec3::UnitX()).norm() < 1e-12 &&
-                    (model.joint_axis[j + 1] - Vec3::UnitY()).norm() < 1e-12 &&
-                    (model.joint_axis[j + 2] - Vec3::UnitY()).norm() < 1e-12;
+    // To 1e-9: a URDF gives its joint rotations to ~12 digits (ANYmal C's imported HFE and KFE
+    // axes are 4.9e-12 off y); the IK's error from treating them as exact is of that order.
+    constexpr double kAxisTolerance = 1e-9;
+    const bool ok = (model.joint_axis[j] - Vec3::UnitX()).norm() < kAxisTolerance &&
+                    (model.joint_axis[j + 1] - Vec3::UnitY()).norm() < kAxisTolerance &&
+                    (model.joint_axis[j + 2] - Vec3::UnitY()).norm() < kAxisTolerance;
     if (!ok) {
       throw std::invalid_argument("MakeLegGeometry: leg " + std::to_string(l) + " of model '" +
                                   model.name +
-                                  "' does not have joint axes x, y, y (HAA, HFE, KFE)");
+                                  "' does not have joint axes x, y, y (HAA, HFE, KFE) to 1e-9");
     }
     g.p_B_haa[l] = model.joint_offset[j];
     g.p_hip_hfe[l] = model.joint_offset[j + 1];

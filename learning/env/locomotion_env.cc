@@ -13,6 +13,7 @@
 #include "learning/env/ftg.h"
 #include "robots/anymal_c.h"
 #include "robots/standing.h"
+#include "robots/urdf_import.h"
 #include "terrains/random.h"
 
 namespace springbok::env {
@@ -119,7 +120,16 @@ constexpr char kMagic[8] = {'S', 'P', 'B', 'K', 'E', 'N', 'V', '1'};
 
 }  // namespace
 
-LocomotionEnv::LocomotionEnv(const EnvConfig& config) : LocomotionEnv(config, robots::AnymalC()) {}
+namespace {
+
+engine::Model ConfiguredRobot(const EnvConfig& config) {
+  return config.robot == "anymal_c" ? robots::AnymalC() : robots::ImportUrdf(config.robot);
+}
+
+}  // namespace
+
+LocomotionEnv::LocomotionEnv(const EnvConfig& config)
+    : LocomotionEnv(config, ConfiguredRobot(config)) {}
 
 LocomotionEnv::LocomotionEnv(const EnvConfig& config, const engine::Model& model)
     : config_(config),

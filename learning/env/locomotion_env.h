@@ -97,7 +97,8 @@ struct EnvState {
 
 class LocomotionEnv final : public ppo::VecEnv {
  public:
-  /// Builds the curriculum terrain and num_envs copies of `model` (default: robots::AnymalC()).
+  /// Builds the curriculum terrain and num_envs copies of `model` (default: config.robot,
+  /// robots::AnymalC() or the URDF it names; robots::UrdfImportError if that fails).
   /// Validates `config` (ConfigError). Call Reset() before Step().
   explicit LocomotionEnv(const EnvConfig& config);
   LocomotionEnv(const EnvConfig& config, const engine::Model& model);

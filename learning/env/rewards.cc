@@ -1,7 +1,6 @@
 #include "learning/env/rewards.h"
 
 #include <algorithm>
-
 #include <cmath>
 #include <limits>
 

@@ -61,9 +61,9 @@ struct EpisodeAccumulator {
   double torque_sq_dt = 0.0;  ///< sum_t sum_j tau_j^2 dt (N^2 m^2 s).
   double distance = 0.0;      ///< horizontal path length (m).
   double tracking_error_sum = 0.0;
-  double peak_torque = 0.0;  ///< N m.
+  double peak_torque = 0.0;                               ///< N m.
   engine::VecJ peak_torque_joint = engine::VecJ::Zero();  ///< per joint (N m).
-  double reward_sum = 0.0;   ///< undiscounted return.
+  double reward_sum = 0.0;                                ///< undiscounted return.
   int policy_steps = 0;
 
   /// One physics step with motor torques tau (N m) over dt (s).

@@ -231,6 +231,48 @@ TEST(TrainCommandTest, DivergedUpdateStopsWithoutSavingIt) {
   EXPECT_FALSE(fs::exists(o.out + "/policy.bin"));
 }
 
+// --robot: a run trains the robot of a URDF file (here the reference ANYmal C), records it as
+// an absolute path in its configuration and policy, resumes and evaluates with it; a missing
+// file is an error naming it, and a resume cannot change the robot.
+TEST(TrainCommandTest, RobotFromAUrdfTrainsResumesAndEvaluates) {
+  const std::string dir = TempDir("robot");
+  TrainOptions o;
+  o.config_file = TinyConfig(dir);
+  o.quiet = true;
+  o.eval_episodes = 0;
+  o.out = dir + "/run";
+  o.iterations = 2;
+  o.robot = SPRINGBOK_TEST_URDF;
+  ASSERT_EQ(RunTrain(o), 0);
+  const std::string robot_line = "robot: " + fs::absolute(SPRINGBOK_TEST_URDF).string() + "\n";
+  EXPECT_NE(Slurp(o.out + "/config.yaml").find(robot_line), std::string::npos);
+  EXPECT_NE(ppo::LoadPolicy(o.out + "/policy.bin").metadata.find(robot_line), std::string::npos);
+  TrainOptions resume;
+  resume.out = o.out;
+  resume.resume = true;
+  resume.quiet = true;
+  resume.eval_episodes = 0;
+  resume.iterations = 3;
+  TrainOptions other = resume;
+  other.robot = dir + "/tiny.yaml";  // another file
+  EXPECT_THROW(RunTrain(other), std::invalid_argument);
+  ASSERT_EQ(RunTrain(resume), 0);
+  EvalOptions e;
+  e.policy = o.out + "/policy.bin";
+  e.designs = {"baseline"};
+  e.episodes = 2;
+  e.episode_length = 0.1;
+  e.out = dir + "/eval";
+  EXPECT_EQ(RunEval(e), 0);
+  e.robot = dir + "/missing.urdf";
+  try {
+    RunEval(e);
+    ADD_FAILURE() << "no error";
+  } catch (const std::runtime_error& err) {
+    EXPECT_NE(std::string(err.what()).find("missing.urdf"), std::string::npos) << err.what();
+  }
+}
+
 // A run killed after its last checkpoint had logged iterations it runs again on resuming, and a
 // kill mid-write leaves half a row: the resumed log has each iteration once, every row whole.
 TEST(TrainCommandTest, ResumedProgressLogHasEachIterationOnce) {
