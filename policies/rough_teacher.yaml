@@ -2,7 +2,7 @@ task: rough
 num_envs: 1024
 physics_dt: 0.0050000000000000001
 substeps: 4
-threads: 1
+threads: 2
 spawn_clearance: 0.02
 ftg.base_frequency: 1.25
 ftg.clearance: 0.20000000000000001
@@ -42,9 +42,9 @@ randomization.push_interval: [4, 8]
 randomization.push_duration: 0.10000000000000001
 randomization.link_mass: 0.10000000000000001
 randomization.payload_mass: 0
-randomization.command_x: [-1.2, 1.2]
-randomization.command_y: [-0.59999999999999998, 0.59999999999999998]
-randomization.command_yaw: [-1.2, 1.2]
+randomization.command_x: [0.5, 1.2]
+randomization.command_y: [-0.29999999999999999, 0.29999999999999999]
+randomization.command_yaw: [-0.5, 0.5]
 randomization.command_resample_s: 10
 history.delay_1: 0.01
 history.delay_2: 0.02
@@ -59,7 +59,7 @@ design_bounds.a: [0, 0.10000000000000001]
 design_bounds.b: [0, 0.10000000000000001]
 design_bounds.phi0: [-1.5707963267948966, 1.5707963267948966]
 curriculum.num_rows: 10
-curriculum.columns: [stepping_stones, flat, rough]
+curriculum.columns: [stepping_stones, stepping_stones, stepping_stones, rough]
 curriculum.tile_size: 8
 curriculum.cell_size: 0.10000000000000001
 curriculum.border: 2
@@ -67,7 +67,7 @@ curriculum.platform_size: 2
 curriculum.max_init_row: 4
 curriculum.min_init_row: 0
 curriculum.seed: 0
-train.iterations: 3000
+train.iterations: 1500
 policy.latent_dim: 16
 policy.encoder_hidden: [256, 128]
 policy.actor_hidden: [256, 128, 64]
@@ -87,7 +87,7 @@ ppo.learning_rate: 0.00100000005
 ppo.adaptive_lr: true
 ppo.desired_kl: 0.00999999978
 ppo.max_grad_norm: 1
-ppo.max_action_std: 1
+ppo.max_action_std: 0.5
 runner.num_steps_per_env: 24
 runner.save_interval: 50
 runner.seed: 1
