@@ -99,6 +99,26 @@ std::string TinyConfig(const std::string& dir) {
   return path;
 }
 
+// A quiet run of TinyConfig(dir) into `out`, without the closing evaluation.
+TrainOptions TinyRun(const std::string& dir, const std::string& out) {
+  TrainOptions o;
+  o.config_file = TinyConfig(dir);
+  o.quiet = true;
+  o.eval_episodes = 0;
+  o.out = out;
+  return o;
+}
+
+// Resuming the run in `out`, quietly, without the closing evaluation.
+TrainOptions ResumeOf(const std::string& out) {
+  TrainOptions o;
+  o.out = out;
+  o.resume = true;
+  o.quiet = true;
+  o.eval_episodes = 0;
+  return o;
+}
+
 TEST(TrainCommandTest, ShortRunWritesItsFilesAndResumesBitForBit) {
   const std::string dir = TempDir("run");
   TrainOptions o;
@@ -165,11 +185,7 @@ std::vector<int> LoggedIterations(const std::string& path, bool* complete) {
 // checkpoint fixes (task, environments, seed) cannot be changed on resuming.
 TEST(TrainCommandTest, FailedStartsAndResumesLeaveTheRunAsItWas) {
   const std::string dir = TempDir("failed_starts");
-  TrainOptions o;
-  o.config_file = TinyConfig(dir);
-  o.quiet = true;
-  o.eval_episodes = 0;
-  o.out = dir + "/run";
+  TrainOptions o = TinyRun(dir, dir + "/run");
   o.init = o.config_file;  // not a policy
   EXPECT_THROW(RunTrain(o), std::runtime_error);
   EXPECT_FALSE(fs::exists(o.out + "/config.yaml"));
@@ -178,11 +194,7 @@ TEST(TrainCommandTest, FailedStartsAndResumesLeaveTheRunAsItWas) {
   ASSERT_EQ(RunTrain(o), 0);  // the same directory, now that the command is right
   const std::string config = Slurp(o.out + "/config.yaml");
 
-  TrainOptions resume;
-  resume.out = o.out;
-  resume.resume = true;
-  resume.quiet = true;
-  resume.eval_episodes = 0;
+  TrainOptions resume = ResumeOf(o.out);
   resume.iterations = 3;
   TrainOptions bad = resume;
   bad.envs = 7;
@@ -215,12 +227,8 @@ TEST(TrainCommandTest, FailedStartsAndResumesLeaveTheRunAsItWas) {
 // weight overflows the returns) stops with an error and leaves --out as a failed start does.
 TEST(TrainCommandTest, DivergedUpdateStopsWithoutSavingIt) {
   const std::string dir = TempDir("diverged");
-  TrainOptions o;
-  o.config_file = TinyConfig(dir);
+  const TrainOptions o = TinyRun(dir, dir + "/run");
   std::ofstream(o.config_file, std::ios::app) << "rewards.tracking_lin_vel: 1.0e36\n";
-  o.quiet = true;
-  o.eval_episodes = 0;
-  o.out = dir + "/run";
   try {
     RunTrain(o);
     ADD_FAILURE() << "no error";
@@ -236,22 +244,14 @@ TEST(TrainCommandTest, DivergedUpdateStopsWithoutSavingIt) {
 // file is an error naming it, and a resume cannot change the robot.
 TEST(TrainCommandTest, RobotFromAUrdfTrainsResumesAndEvaluates) {
   const std::string dir = TempDir("robot");
-  TrainOptions o;
-  o.config_file = TinyConfig(dir);
-  o.quiet = true;
-  o.eval_episodes = 0;
-  o.out = dir + "/run";
+  TrainOptions o = TinyRun(dir, dir + "/run");
   o.iterations = 2;
   o.robot = SPRINGBOK_TEST_URDF;
   ASSERT_EQ(RunTrain(o), 0);
   const std::string robot_line = "robot: " + fs::absolute(SPRINGBOK_TEST_URDF).string() + "\n";
   EXPECT_NE(Slurp(o.out + "/config.yaml").find(robot_line), std::string::npos);
   EXPECT_NE(ppo::LoadPolicy(o.out + "/policy.bin").metadata.find(robot_line), std::string::npos);
-  TrainOptions resume;
-  resume.out = o.out;
-  resume.resume = true;
-  resume.quiet = true;
-  resume.eval_episodes = 0;
+  TrainOptions resume = ResumeOf(o.out);
   resume.iterations = 3;
   TrainOptions other = resume;
   other.robot = dir + "/tiny.yaml";  // another file
@@ -277,20 +277,11 @@ TEST(TrainCommandTest, RobotFromAUrdfTrainsResumesAndEvaluates) {
 // kill mid-write leaves half a row: the resumed log has each iteration once, every row whole.
 TEST(TrainCommandTest, ResumedProgressLogHasEachIterationOnce) {
   const std::string dir = TempDir("resumed_log");
-  TrainOptions o;
-  o.config_file = TinyConfig(dir);  // checkpoints every 2 iterations
-  o.quiet = true;
-  o.eval_episodes = 0;
-  o.out = dir + "/run";
-  ASSERT_EQ(RunTrain(o), 0);  // 3 iterations: model_2 and the final model_3
+  const TrainOptions o = TinyRun(dir, dir + "/run");  // checkpoints every 2 iterations
+  ASSERT_EQ(RunTrain(o), 0);                          // 3 iterations: model_2 and the final model_3
   fs::remove(o.out + "/model_3.ckpt");
   std::ofstream(o.out + "/progress.csv", std::ios::app) << "4,120,9";  // cut short
-  TrainOptions resume;
-  resume.out = o.out;
-  resume.resume = true;
-  resume.quiet = true;
-  resume.eval_episodes = 0;
-  ASSERT_EQ(RunTrain(resume), 0);  // from model_2: iteration 3 again
+  ASSERT_EQ(RunTrain(ResumeOf(o.out)), 0);  // from model_2: iteration 3 again
   bool complete = false;
   EXPECT_EQ(LoggedIterations(o.out + "/progress.csv", &complete), (std::vector<int>{1, 2, 3}));
   EXPECT_TRUE(complete);
