@@ -297,9 +297,13 @@ std::string ShippedTeacher(const std::string& task) {
 namespace {
 
 // The closing evaluation of a run: baseline and first-principles designs at 1 m/s.
-int EvaluateRun(const std::string& policy, const std::string& out, int episodes, int threads) {
+// Evaluates `policy` on its own task for the baseline and first-principles designs into
+// <out>/eval_*; `robot` (a URDF) replaces the policy's training robot when not empty.
+int EvaluateRun(const std::string& policy, const std::string& out, int episodes, int threads,
+                const std::string& robot = "") {
   EvalOptions e;
   e.policy = policy;
+  e.robot = robot;
   e.designs = {"baseline", "first-principles"};
   e.episodes = episodes;
   e.threads = std::max(threads, 0);
@@ -366,7 +370,7 @@ int RunTrain(const TrainOptions& o) {
     }
     std::printf("springbok train --shipped: evaluating the shipped teacher %s\n", teacher.c_str());
     fs::create_directories(o.out);
-    return EvaluateRun(teacher, o.out, std::max(o.eval_episodes, 1), o.threads);
+    return EvaluateRun(teacher, o.out, std::max(o.eval_episodes, 1), o.threads, o.robot);
   }
   const std::string config_path = o.out + "/config.yaml";
   TrainConfig c;

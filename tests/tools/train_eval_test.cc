@@ -496,8 +496,24 @@ TEST(TrainCommandTest, ShippedEvaluatesTheShippedTeacher) {
   EXPECT_NE(printed.find("flat_teacher.bin"), std::string::npos) << printed;
   EXPECT_TRUE(fs::exists(o.out + "/eval_summary.json"));
   EXPECT_FALSE(fs::exists(o.out + "/config.yaml")) << "nothing was trained";
+  // With --robot the shipped teacher is evaluated on that robot.
+  o.robot = SPRINGBOK_TEST_URDF;
+  ::testing::internal::CaptureStdout();
+  ASSERT_EQ(RunTrain(o), 0);
+  const std::string on_urdf = ::testing::internal::GetCapturedStdout();
+  EXPECT_NE(on_urdf.find("(robot " + fs::absolute(SPRINGBOK_TEST_URDF).string() + ")"),
+            std::string::npos)
+      << on_urdf;
+  o.robot.clear();
   o.task = "payload";
   EXPECT_THROW(RunTrain(o), std::invalid_argument);
+  o.task = "moon";  // an unknown task is named as such
+  try {
+    RunTrain(o);
+    ADD_FAILURE() << "no error";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("moon"), std::string::npos) << e.what();
+  }
 }
 
 // The shipped flat teacher walks: 1 m/s forward on flat ground with the rigid baseline, a few
