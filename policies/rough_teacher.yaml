@@ -1,4 +1,5 @@
 task: rough
+robot: anymal_c
 num_envs: 1024
 physics_dt: 0.0050000000000000001
 substeps: 4
