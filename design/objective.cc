@@ -6,6 +6,8 @@
 #include <string_view>
 
 #include "learning/env/locomotion_env.h"
+#include "learning/env/observation.h"
+#include "learning/env/observation.h"
 
 namespace springbok::design {
 namespace {
@@ -89,6 +91,20 @@ double DesignEvaluation::StdError(const std::string& name) const {
   return std_error.at(MetricIndex(name));
 }
 
+void CheckPolicyFitsTask(const ppo::ActorCriticConfig& policy, const env::EnvConfig& task,
+                         const std::string& policy_name) {
+  const int privileged = env::PrivilegedDim(task.observation.height_scan);
+  if (policy.obs_dim != env::kObsDim || policy.privileged_dim != privileged ||
+      policy.action_dim != env::kActionDim) {
+    throw std::invalid_argument(
+        policy_name + ": the policy's sizes (obs " + std::to_string(policy.obs_dim) +
+        ", privileged " + std::to_string(policy.privileged_dim) + ", action " +
+        std::to_string(policy.action_dim) + ") do not match task " + task.task + "'s (" +
+        std::to_string(env::kObsDim) + ", " + std::to_string(privileged) + ", " +
+        std::to_string(env::kActionDim) + ")");
+  }
+}
+
 std::vector<DesignEvaluation> EvaluateDesigns(const ppo::ActorCritic& policy,
                                               const env::EnvConfig& task,
                                               const std::vector<robots::CamDesign>& designs,
@@ -107,22 +123,13 @@ std::vector<DesignEvaluation> EvaluateDesigns(const ppo::ActorCritic& policy,
     c.randomization.command_resample_s = config.command_period;
   }
   CheckDesigns(c, designs);
+  CheckPolicyFitsTask(policy.config, c);
   std::vector<DesignEvaluation> results;
   ppo::ActorCriticWorkspace ws;
   for (const robots::CamDesign& d : designs) {
     c.randomization.fixed_design = d;
     env::LocomotionEnv environment(c);
     const ppo::VecEnvSpec& spec = environment.spec();
-    if (policy.config.obs_dim != spec.obs_dim ||
-        policy.config.privileged_dim != spec.privileged_dim ||
-        policy.config.action_dim != spec.action_dim) {
-      throw std::invalid_argument(
-          "the policy's sizes (obs " + std::to_string(policy.config.obs_dim) + ", privileged " +
-          std::to_string(policy.config.privileged_dim) + ", action " +
-          std::to_string(policy.config.action_dim) + ") do not match the task's (" +
-          std::to_string(spec.obs_dim) + ", " + std::to_string(spec.privileged_dim) + ", " +
-          std::to_string(spec.action_dim) + ")");
-    }
     const int N = spec.num_envs;
     ppo::VecEnvOutput out;
     out.Resize(spec);

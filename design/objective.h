@@ -56,6 +56,11 @@ struct DesignEvaluation {
 /// bounds and constraints) and what it violates.
 void CheckDesigns(const env::EnvConfig& task, const std::vector<robots::CamDesign>& designs);
 
+/// Throws std::invalid_argument, naming `policy_name`, if the policy's observation, privileged
+/// and action sizes are not the task's (env/observation.h).
+void CheckPolicyFitsTask(const ppo::ActorCriticConfig& policy, const env::EnvConfig& task,
+                         const std::string& policy_name = "the policy");
+
 /// Called after each design with its index and result (progress output).
 using DesignCallback = std::function<void(int index, const DesignEvaluation& result)>;
 

@@ -341,16 +341,7 @@ int RunEval(const EvalOptions& o) {
     config.command = {c[0], c[1], c[2]};
   }
   design::CheckDesigns(task, designs);
-  const ppo::ActorCriticConfig& pc = loaded.policy.config;
-  const int privileged = env::PrivilegedDim(task.observation.height_scan);
-  if (pc.obs_dim != env::kObsDim || pc.privileged_dim != privileged ||
-      pc.action_dim != env::kActionDim) {
-    throw std::invalid_argument(
-        o.policy + ": the policy's sizes (obs " + std::to_string(pc.obs_dim) + ", privileged " +
-        std::to_string(pc.privileged_dim) + ", action " + std::to_string(pc.action_dim) +
-        ") do not match task " + task.task + "'s (" + std::to_string(env::kObsDim) + ", " +
-        std::to_string(privileged) + ", " + std::to_string(env::kActionDim) + ")");
-  }
+  design::CheckPolicyFitsTask(loaded.policy.config, task, o.policy);
   if (o.out.empty() || fs::path(o.out).filename().empty()) {
     throw std::invalid_argument("--out: '" + o.out + "' is not a file prefix (e.g. runs/eval)");
   }
