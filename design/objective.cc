@@ -7,7 +7,6 @@
 
 #include "learning/env/locomotion_env.h"
 #include "learning/env/observation.h"
-#include "learning/env/observation.h"
 
 namespace springbok::design {
 namespace {
