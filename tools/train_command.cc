@@ -338,7 +338,7 @@ CLI::App* AddTrainCommand(CLI::App& app, TrainOptions* o) {
   cmd->add_option("--init", o->init,
                   "start from this policy's weights (policy.bin or model_<it>.ckpt; same "
                   "architecture, or fewer privileged features: a flat teacher can start a "
-                  "height-scan run)")
+                  "height-scan run); a checkpoint's Adam state and learning rate too")
       ->check(CLI::ExistingFile);
   cmd->add_option("--robot", o->robot,
                   "robot URDF file (default: the configuration's robot key, the built-in ANYmal C)")
@@ -454,17 +454,24 @@ int RunTrain(const TrainOptions& o) {
   policy.action_dim = environment.spec().action_dim;
   ppo::Runner runner(&environment, policy, c.ppo, c.runner);
   if (!o.init.empty() && checkpoint.empty()) {
-    ppo::ActorCritic initial = ppo::LoadPolicy(o.init).policy;
+    ppo::LoadedPolicy initial = ppo::LoadPolicy(o.init);
     std::printf("initial policy: %s\n", o.init.c_str());
-    const int P0 = initial.config.privileged_dim, P = policy.privileged_dim;
+    const int P0 = initial.policy.config.privileged_dim, P = policy.privileged_dim;
     if (P0 < P) {  // e.g. a flat teacher (46) fine-tuned with the height scan (181)
-      initial = ppo::WidenPrivileged(initial, P);
+      initial.policy = ppo::WidenPrivileged(initial.policy, P);
+      initial.optimizer.reset();  // its moments are for the narrower network
       std::printf(
           "  privileged observation widened from %d to %d: the new features start with "
           "zero weights\n",
           P0, P);
     }
-    runner.InitializePolicy(initial);
+    runner.InitializePolicy(initial.policy, initial.optimizer ? &*initial.optimizer : nullptr);
+    if (initial.optimizer) {
+      std::printf("  with the checkpoint's Adam state (step %lld); learning rate %.3g\n",
+                  static_cast<long long>(initial.optimizer->adam.step), runner.learning_rate());
+    } else {
+      std::printf("  Adam from zero moments; learning rate %.3g\n", runner.learning_rate());
+    }
   }
   if (!checkpoint.empty()) {
     runner.LoadCheckpoint(checkpoint);

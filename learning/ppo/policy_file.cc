@@ -81,6 +81,28 @@ void ReadNormalizers(CheckpointReader* r, ActorCritic* ac) {
   }
 }
 
+float ReadLearningRate(CheckpointReader* r) {
+  const float lr = r->F32("learning_rate");
+  if (!(std::isfinite(lr) && lr > 0.0f)) {
+    r->Fail("field 'learning_rate' = " + std::to_string(lr) + ": must be finite and positive");
+  }
+  return lr;
+}
+
+nn::AdamState ReadAdamState(CheckpointReader* r, int num_params) {
+  nn::AdamState adam;
+  adam.Reset(num_params);
+  r->Floats("adam.m", adam.m.data(), adam.m.size());
+  r->Floats("adam.v", adam.v.data(), adam.v.size());
+  if (!adam.m.allFinite()) r->Fail("field 'adam.m': not finite");
+  if (!adam.v.allFinite() || (adam.v.array() < 0.0f).any()) {
+    r->Fail("field 'adam.v': not finite and non-negative");
+  }
+  adam.step = r->I64("adam.step");
+  if (adam.step < 0) r->Fail("field 'adam.step' = " + std::to_string(adam.step) + ": negative");
+  return adam;
+}
+
 void CheckFiniteParameters(const CheckpointReader& r, const ActorCritic& ac) {
   for (int k = 0; k < ac.num_params; ++k) {
     if (!std::isfinite(ac.theta[k])) {
@@ -122,14 +144,13 @@ LoadedPolicy LoadPolicy(const std::string& path) {
     r.Ints("rollout");
     out.iteration = static_cast<int>(r.I64("iteration"));
     r.I64("total_steps");
-    r.F32("learning_rate");
+    OptimizerState optimizer;
+    optimizer.learning_rate = ReadLearningRate(&r);
     r.Floats("theta", out.policy.theta.data(), out.policy.num_params);
     CheckFiniteParameters(r, out.policy);
-    std::vector<float> skip(out.policy.num_params);
-    r.Floats("adam.m", skip.data(), out.policy.num_params);
-    r.Floats("adam.v", skip.data(), out.policy.num_params);
-    r.I64("adam.step");
+    optimizer.adam = ReadAdamState(&r, out.policy.num_params);
     ReadNormalizers(&r, &out.policy);
+    out.optimizer = std::move(optimizer);
   } else {
     r.Fail("not a policy or PPO runner checkpoint (kind '" + kind + "')");
   }

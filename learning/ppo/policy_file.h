@@ -9,8 +9,10 @@
 //   then free-form text metadata (what trained it).
 #pragma once
 
+#include <optional>
 #include <string>
 
+#include "learning/nn/adam.h"
 #include "learning/ppo/actor_critic.h"
 #include "learning/ppo/checkpoint.h"
 
@@ -20,10 +22,19 @@ namespace springbok::ppo {
 /// `path` atomically. Throws std::runtime_error naming the file on I/O failure.
 void SavePolicy(const ActorCritic& ac, const std::string& path, const std::string& metadata = "");
 
+/// The optimiser of a training run at a checkpoint: Adam's moments and the learning rate the
+/// schedule had reached. A run started from the checkpoint's policy (`train --init`) continues
+/// with them (Runner::InitializePolicy).
+struct OptimizerState {
+  nn::AdamState adam;
+  float learning_rate = 0.0f;
+};
+
 struct LoadedPolicy {
   ActorCritic policy;
   std::string metadata;  ///< as saved; "" for a runner checkpoint.
   int iteration = -1;    ///< training iteration for a runner checkpoint, else -1.
+  std::optional<OptimizerState> optimizer;  ///< a runner checkpoint's; none in a policy file.
 };
 
 /// Reads a policy file or a runner checkpoint. Throws std::runtime_error naming the file and the
@@ -40,6 +51,12 @@ ActorCriticConfig ReadArchitecture(CheckpointReader* r);
 /// (naming the file) on a non-finite mean, variance or count, or a negative one.
 void WriteNormalizers(const ActorCritic& ac, CheckpointWriter* w);
 void ReadNormalizers(CheckpointReader* r, ActorCritic* ac);
+/// A runner checkpoint's learning rate, Adam moments and step count, each as written by
+/// Runner::SaveCheckpoint (the learning rate before theta, the moments after it). Reading fails
+/// (naming the file) on a learning rate that is not finite and positive, non-finite moments, a
+/// negative second moment or step count.
+float ReadLearningRate(CheckpointReader* r);
+nn::AdamState ReadAdamState(CheckpointReader* r, int num_params);
 /// Fails (naming r's file) if a parameter of ac is not finite.
 void CheckFiniteParameters(const CheckpointReader& r, const ActorCritic& ac);
 

@@ -120,6 +120,12 @@ PpoLossTerms PpoLoss(const PpoConfig& c, const ActorCritic& ac, const PpoBatch& 
   return terms;
 }
 
+void CapActionStd(const PpoConfig& config, ActorCritic* ac) {
+  if (!(config.max_action_std > 0.0f)) return;
+  auto log_std = ac->theta.segment(ac->log_std_offset, ac->config.action_dim);
+  log_std = log_std.cwiseMin(std::log(config.max_action_std));
+}
+
 float AdaptLearningRate(const PpoConfig& c, double kl, float lr) {
   if (kl > 2.0 * c.desired_kl) return std::max(c.min_lr, lr / c.lr_factor);
   if (kl < 0.5 * c.desired_kl && kl > 0.0) return std::min(c.max_lr, lr * c.lr_factor);
@@ -145,10 +151,7 @@ PpoUpdateStats PpoUpdate(const PpoConfig& c, const RolloutStorage& storage, Acto
       if (c.adaptive_lr) *lr = AdaptLearningRate(c, terms.kl, *lr);
       stats.grad_norm += nn::ClipGradNorm(c.max_grad_norm, &ws->grad);
       nn::AdamStep(c.adam, *lr, ws->grad, adam, &ac->theta);
-      if (c.max_action_std > 0.0f) {
-        auto log_std = ac->theta.segment(ac->log_std_offset, ac->config.action_dim);
-        log_std = log_std.cwiseMin(std::log(c.max_action_std));
-      }
+      CapActionStd(c, ac);
       stats.surrogate += terms.surrogate;
       stats.value += terms.value;
       stats.entropy += terms.entropy;

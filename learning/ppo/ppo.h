@@ -32,9 +32,9 @@ struct PpoConfig {
   float max_lr = 1e-2f;
   float max_grad_norm = 1.0f;  ///< global L2 norm of the gradient after clipping.
   /// > 0: after every Adam step, each action's sigma is capped at this (projected gradient; not
-  /// in rsl_rl). An action whose effect saturates (e.g. an FTG frequency clamped at its limits)
-  /// gives the surrogate no gradient on its sigma, and the entropy bonus alone then grows it
-  /// without bound. 0 = unbounded (rsl_rl).
+  /// in rsl_rl), and so is the initial one (CapActionStd). An action whose effect saturates (e.g.
+  /// an FTG frequency clamped at its limits) gives the surrogate no gradient on its sigma, and the
+  /// entropy bonus alone then grows it without bound. 0 = unbounded (rsl_rl).
   float max_action_std = 0.0f;
   nn::AdamConfig adam;
 
@@ -74,6 +74,12 @@ struct PpoWorkspace {
 /// L(theta) on one minibatch and dL/dtheta into ws->grad.
 PpoLossTerms PpoLoss(const PpoConfig& config, const ActorCritic& ac, const PpoBatch& batch,
                      PpoWorkspace* ws);
+
+/// Caps each action's sigma of `ac` at config.max_action_std (if > 0). The runner applies it to
+/// the policy it starts from as well as after every step: a rollout sampled above the cap, with
+/// the first step capping it, measured KL 2.6 (sigma 0.5 capped at 0.35, 16 actions) in that
+/// update, which the adaptive schedule answers by dropping the learning rate to min_lr.
+void CapActionStd(const PpoConfig& config, ActorCritic* ac);
 
 /// rsl_rl's adaptive-KL rule: lr / factor (>= min_lr) if kl > 2 desired_kl; lr * factor
 /// (<= max_lr) if 0 < kl < desired_kl / 2; else lr.

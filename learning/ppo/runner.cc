@@ -1,5 +1,6 @@
 #include "learning/ppo/runner.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -83,6 +84,7 @@ Runner::Runner(VecEnv* env, const ActorCriticConfig& ac_config, const PpoConfig&
   }
   rng_.seed(config_.seed);
   ac_ = MakeActorCritic(ac_config, rng_());
+  CapActionStd(ppo_config_, &ac_);
   adam_.Reset(ac_.num_params);
   lr_ = ppo_config_.learning_rate;
   storage_.Resize(config_.num_steps_per_env, N, spec_.obs_dim, spec_.privileged_dim,
@@ -96,7 +98,7 @@ Runner::Runner(VecEnv* env, const ActorCriticConfig& ac_config, const PpoConfig&
   Observe();
 }
 
-void Runner::InitializePolicy(const ActorCritic& policy) {
+void Runner::InitializePolicy(const ActorCritic& policy, const OptimizerState* optimizer) {
   const ActorCriticConfig &a = ac_.config, &b = policy.config;
   auto check = [](const char* key, const std::vector<int>& want, const std::vector<int>& got) {
     if (want != got) {
@@ -113,7 +115,23 @@ void Runner::InitializePolicy(const ActorCritic& policy) {
   check("encoder_hidden", a.encoder_hidden, b.encoder_hidden);
   check("actor_hidden", a.actor_hidden, b.actor_hidden);
   check("critic_hidden", a.critic_hidden, b.critic_hidden);
+  if (optimizer != nullptr && (optimizer->adam.m.size() != policy.num_params ||
+                               optimizer->adam.v.size() != policy.num_params)) {
+    throw std::invalid_argument("initial policy: its Adam state has " +
+                                std::to_string(optimizer->adam.m.size()) + " moments for " +
+                                std::to_string(policy.num_params) + " parameters");
+  }
+  const PpoConfig& o = ppo_config_;
+  if (optimizer != nullptr) {
+    adam_ = optimizer->adam;
+    lr_ =
+        o.adaptive_lr ? std::clamp(optimizer->learning_rate, o.min_lr, o.max_lr) : o.learning_rate;
+  } else {
+    adam_.Reset(ac_.num_params);
+    lr_ = o.adaptive_lr ? o.min_lr : o.learning_rate;
+  }
   ac_.theta = policy.theta;
+  CapActionStd(ppo_config_, &ac_);
   ac_.obs_normalizer = policy.obs_normalizer;
   ac_.privileged_normalizer = policy.privileged_normalizer;
   if (ac_.config.normalize_observations) {  // the current observations, with the new statistics
@@ -409,18 +427,11 @@ void Runner::LoadCheckpoint(const std::string& path) {
   // Read everything into copies; commit only when all of it (and the env) loaded.
   const int iteration = static_cast<int>(r.I64("iteration"));
   const std::int64_t total_steps = r.I64("total_steps");
-  const float lr = r.F32("learning_rate");
+  const float lr = ReadLearningRate(&r);
   ActorCritic ac = ac_;
-  nn::AdamState adam = adam_;
   r.Floats("theta", ac.theta.data(), ac.num_params);
   CheckFiniteParameters(r, ac);
-  r.Floats("adam.m", adam.m.data(), adam.m.size());
-  r.Floats("adam.v", adam.v.data(), adam.v.size());
-  if (!adam.m.allFinite()) r.Fail("field 'adam.m': not finite");
-  if (!adam.v.allFinite() || (adam.v.array() < 0.0f).any()) {
-    r.Fail("field 'adam.v': not finite and non-negative");
-  }
-  adam.step = r.I64("adam.step");
+  nn::AdamState adam = ReadAdamState(&r, ac.num_params);
   ReadNormalizers(&r, &ac);
   std::mt19937_64 rng;
   r.Rng("rng", &rng);

@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "learning/ppo/actor_critic.h"
+#include "learning/ppo/policy_file.h"
 #include "learning/ppo/ppo.h"
 #include "learning/ppo/rollout_storage.h"
 #include "learning/ppo/vec_env.h"
@@ -84,9 +85,17 @@ class Runner {
   void LoadCheckpoint(const std::string& path);
 
   /// Starts from another policy's weights, log std and normalisers (e.g. a flat-ground teacher
-  /// to fine-tune on rough terrain); Adam moments stay at zero. Throws std::invalid_argument if
-  /// its architecture differs from this runner's, naming the field.
-  void InitializePolicy(const ActorCritic& policy);
+  /// to fine-tune on rough terrain), and with `optimizer` (a runner checkpoint's, LoadPolicy)
+  /// from its Adam moments and, under the adaptive schedule, its learning rate (clamped to
+  /// [min_lr, max_lr]; a fixed schedule keeps ppo.learning_rate). Without one, Adam starts from
+  /// zero moments, and the adaptive schedule from min_lr: Adam's first steps move every weight
+  /// by about the learning rate whatever its gradient's size, which at the initial 1e-3 undoes a
+  /// trained policy (measured on the rough teacher: KL 80-177 in the first iteration, and
+  /// stepping-stone success from 53 % to 0 for hundreds of iterations); the schedule then raises
+  /// the rate by lr_factor per minibatch while the KL stays below half its target. Throws
+  /// std::invalid_argument if the architecture differs from this runner's, naming the field, or
+  /// the optimiser's size from the policy's.
+  void InitializePolicy(const ActorCritic& policy, const OptimizerState* optimizer = nullptr);
 
   const ActorCritic& policy() const { return ac_; }
   const nn::AdamState& adam() const { return adam_; }

@@ -74,10 +74,16 @@ TEST(PolicyFileTest, ReadsThePolicyOutOfARunnerCheckpoint) {
   EXPECT_EQ(from_ckpt.iteration, 2);
   EXPECT_EQ(from_ckpt.policy.theta, runner.policy().theta);
   EXPECT_EQ(from_ckpt.policy.obs_normalizer.mean, runner.policy().obs_normalizer.mean);
-  // The runner also wrote the policy alone, with its metadata.
+  ASSERT_TRUE(from_ckpt.optimizer.has_value());
+  EXPECT_EQ(from_ckpt.optimizer->learning_rate, runner.learning_rate());
+  EXPECT_EQ(from_ckpt.optimizer->adam.m, runner.adam().m);
+  EXPECT_EQ(from_ckpt.optimizer->adam.v, runner.adam().v);
+  EXPECT_EQ(from_ckpt.optimizer->adam.step, runner.adam().step);
+  // The runner also wrote the policy alone, with its metadata (and no optimiser).
   const LoadedPolicy from_file = LoadPolicy(rc.log_dir + "/policy.bin");
   EXPECT_EQ(from_file.policy.theta, runner.policy().theta);
   EXPECT_EQ(from_file.metadata, "meta");
+  EXPECT_FALSE(from_file.optimizer.has_value());
 }
 
 void ExpectLoadError(const std::string& path, const std::string& fragment) {

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "learning/ppo/policy_file.h"
 #include "tests/learning/double_integrator.h"
 
 namespace springbok::ppo {
@@ -157,6 +158,80 @@ TEST(RunnerTest, InitializePolicyCopiesWeightsAndChecksTheArchitecture) {
   DoubleIntegratorEnv env_c(8, DoubleIntegratorParams{});
   Runner c(&env_c, wider, PpoConfig{}, QuietConfig(10));
   EXPECT_THROW(c.InitializePolicy(a.policy()), std::invalid_argument);
+}
+
+// Without an optimiser state Adam starts from zero moments, under the adaptive schedule at its
+// smallest rate (its first steps move every weight by about the rate: at the initial 1e-3 they
+// undid a trained rough teacher, KL 80-177 in the first iteration); a fixed schedule keeps its
+// rate. With a checkpoint's state (LoadPolicy) the run goes on with its moments and rate.
+TEST(RunnerTest, InitializePolicyStartsAdamAtTheSmallestRateOrFromTheCheckpointsState) {
+  const std::string dir = TempDir("init_optimizer");
+  DoubleIntegratorEnv env_a(8, DoubleIntegratorParams{});
+  RunnerConfig rc = QuietConfig(10);
+  rc.log_dir = dir;
+  rc.save_interval = 3;
+  Runner a(&env_a, SmallConfig(), PpoConfig{}, rc);
+  a.Learn(3);
+  ASSERT_GT(a.adam().step, 0);
+
+  DoubleIntegratorEnv env_b(8, DoubleIntegratorParams{});
+  Runner b(&env_b, SmallConfig(), PpoConfig{}, QuietConfig(10));
+  b.Learn(1);  // moments and a rate of its own, to be replaced
+  b.InitializePolicy(a.policy());
+  EXPECT_EQ(b.learning_rate(), PpoConfig{}.min_lr);
+  EXPECT_EQ(b.adam().step, 0);
+  EXPECT_TRUE(b.adam().m.isZero(0.0f));
+  EXPECT_TRUE(b.adam().v.isZero(0.0f));
+  b.Learn(1);
+  EXPECT_GT(b.learning_rate(), PpoConfig{}.min_lr)
+      << "the schedule raises it while the KL is small";
+
+  PpoConfig fixed;
+  fixed.adaptive_lr = false;
+  fixed.learning_rate = 3e-4f;
+  DoubleIntegratorEnv env_c(8, DoubleIntegratorParams{});
+  Runner c(&env_c, SmallConfig(), fixed, QuietConfig(10));
+  c.InitializePolicy(a.policy());
+  EXPECT_EQ(c.learning_rate(), 3e-4f);
+
+  const LoadedPolicy loaded = LoadPolicy(dir + "/model_3.ckpt");
+  ASSERT_TRUE(loaded.optimizer.has_value());
+  DoubleIntegratorEnv env_d(8, DoubleIntegratorParams{});
+  Runner d(&env_d, SmallConfig(), PpoConfig{}, QuietConfig(10));
+  d.InitializePolicy(loaded.policy, &*loaded.optimizer);
+  EXPECT_EQ(d.learning_rate(), a.learning_rate());
+  EXPECT_EQ(d.adam().m, a.adam().m);
+  EXPECT_EQ(d.adam().v, a.adam().v);
+  EXPECT_EQ(d.adam().step, a.adam().step);
+  EXPECT_EQ(d.policy().theta, a.policy().theta);
+  Runner e(&env_d, SmallConfig(), fixed, QuietConfig(10));
+  e.InitializePolicy(loaded.policy, &*loaded.optimizer);
+  EXPECT_EQ(e.learning_rate(), 3e-4f) << "a fixed schedule keeps its configured rate";
+  EXPECT_EQ(e.adam().step, a.adam().step);
+
+  OptimizerState wrong = *loaded.optimizer;
+  wrong.adam.Reset(5);
+  EXPECT_THROW(d.InitializePolicy(loaded.policy, &wrong), std::invalid_argument);
+}
+
+// max_action_std holds from the first rollout on: a new policy (init_noise_std 1) and one it
+// starts from (sigma 1) are capped before sampling. Sampled above the cap and capped by the
+// update's first step, the update's KL was about 2.5 (sigma 1 -> 0.35, one action), and the
+// adaptive schedule dropped to min_lr.
+TEST(RunnerTest, TheActionStdCapHoldsForTheFirstRollout) {
+  PpoConfig capped;
+  capped.max_action_std = 0.35f;
+  DoubleIntegratorEnv env_a(8, DoubleIntegratorParams{});
+  Runner a(&env_a, SmallConfig(), capped, QuietConfig(10));
+  EXPECT_FLOAT_EQ(a.policy().log_std().array().exp().maxCoeff(), 0.35f);
+
+  DoubleIntegratorEnv env_b(8, DoubleIntegratorParams{});
+  Runner b(&env_b, SmallConfig(), PpoConfig{}, QuietConfig(10));
+  ASSERT_FLOAT_EQ(b.policy().log_std().array().exp().minCoeff(), 1.0f);
+  a.InitializePolicy(b.policy());
+  EXPECT_FLOAT_EQ(a.policy().log_std().array().exp().maxCoeff(), 0.35f);
+  a.Learn(1);
+  EXPECT_LT(a.history().back().update.kl, 0.1);
 }
 
 TEST(RunnerTest, WritesCsvCheckpointsAndProgress) {

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -379,6 +380,36 @@ TEST(EvalCommandTest, RejectsBadDesignsPoliciesAndCommands) {
 // --terrain-row and --terrain put every episode on one curriculum row of one terrain type (the
 // per-episode terrain_row column shows it); a row outside the curriculum or an unknown type is a
 // clear error.
+// --init with a run's checkpoint is a fine-tune: the new run (here with another entropy
+// coefficient) goes on with the checkpoint's Adam moments and learning rate, from iteration 0.
+TEST(TrainCommandTest, InitFromACheckpointTakesItsOptimizer) {
+  const std::string dir = TempDir("init_checkpoint");
+  const TrainOptions first = TinyRun(dir, dir + "/first");
+  ASSERT_EQ(RunTrain(first), 0);
+  const ppo::LoadedPolicy saved = ppo::LoadPolicy(first.out + "/model_3.ckpt");
+  ASSERT_TRUE(saved.optimizer.has_value());
+  TrainOptions fine = TinyRun(dir, dir + "/fine");
+  {
+    std::ofstream out(dir + "/fine.yaml");
+    out << std::ifstream(fine.config_file).rdbuf() << "ppo.entropy_coef: 0.002\n";
+  }
+  fine.config_file = dir + "/fine.yaml";
+  fine.init = first.out + "/model_3.ckpt";
+  fine.iterations = 1;
+  ::testing::internal::CaptureStdout();
+  ASSERT_EQ(RunTrain(fine), 0);
+  const std::string printed = ::testing::internal::GetCapturedStdout();
+  char expected[128];
+  std::snprintf(expected, sizeof expected,
+                "with the checkpoint's Adam state (step %lld); learning rate %.3g",
+                static_cast<long long>(saved.optimizer->adam.step), saved.optimizer->learning_rate);
+  EXPECT_NE(printed.find(expected), std::string::npos) << printed;
+  const ppo::LoadedPolicy after = ppo::LoadPolicy(fine.out + "/model_1.ckpt");
+  EXPECT_EQ(after.iteration, 1);
+  ASSERT_TRUE(after.optimizer.has_value());
+  EXPECT_GT(after.optimizer->adam.step, saved.optimizer->adam.step);
+}
+
 // A flat policy (46 privileged features) starts a rough run, whose preset adds the height scan:
 // the run widens it to 181 (the equivalence of the widened policy is actor_critic_test's), and
 // eval keeps the scan for that policy on a task without it.
@@ -400,6 +431,8 @@ TEST(TrainCommandTest, FlatPolicyInitialisesAHeightScanRun) {
   ASSERT_EQ(RunTrain(rough), 0);
   const std::string printed = ::testing::internal::GetCapturedStdout();
   EXPECT_NE(printed.find("privileged observation widened from 46 to 181"), std::string::npos)
+      << printed;
+  EXPECT_NE(printed.find("Adam from zero moments; learning rate 1e-05"), std::string::npos)
       << printed;
   EXPECT_EQ(ppo::LoadPolicy(rough.out + "/policy.bin").policy.config.privileged_dim, 181);
   // Evaluated on the flat task (whose preset has no scan), the policy's input decides: it runs.
