@@ -155,5 +155,56 @@ TEST(PolicyFileTest, NonFiniteValuesAndHugeArchitecturesAreRejected) {
   EXPECT_THROW(MakeActorCritic(huge, 1), std::invalid_argument);
 }
 
+// A runner checkpoint's optimiser fields, patched (checksum recomputed): a learning rate that is
+// not finite and positive, a non-finite first moment, a negative second moment. LoadPolicy (what
+// train --init reads) and Runner::LoadCheckpoint (--resume) refuse each, naming the field.
+TEST(PolicyFileTest, CorruptOptimizerStateInACheckpointIsRejected) {
+  const std::string dir = TempDir("bad_optimizer");
+  testing::DoubleIntegratorEnv env(16, testing::DoubleIntegratorParams{});
+  RunnerConfig rc;
+  rc.num_steps_per_env = 8;
+  rc.print_progress = false;
+  rc.log_dir = dir + "/run";
+  Runner runner(&env, SmallConfig(), PpoConfig{}, rc);
+  runner.Learn(2);
+  const std::string payload = ReadCheckpointFile(rc.log_dir + "/model_2.ckpt");
+  const auto bytes_of = [](const auto& v) {
+    return std::string(reinterpret_cast<const char*>(&v), sizeof v);
+  };
+  // Where a field's value starts: after its tag (checkpoint.cc: F32 4, Floats 6 and a u64 length).
+  const float lr = runner.learning_rate();
+  const std::size_t lr_at = payload.find(bytes_of(std::uint32_t{4}) + bytes_of(lr));
+  ASSERT_NE(lr_at, std::string::npos);
+  const std::string array_header =
+      bytes_of(std::uint32_t{6}) + bytes_of(static_cast<std::int64_t>(runner.policy().num_params));
+  const std::size_t theta_at = payload.find(array_header);
+  const std::size_t m_at = payload.find(array_header, theta_at + 1);
+  const std::size_t v_at = payload.find(array_header, m_at + 1);
+  ASSERT_NE(v_at, std::string::npos);
+  const auto patched = [&](const std::string& name, std::size_t at, float value) {
+    std::string p = payload;
+    p.replace(at, sizeof value, bytes_of(value));
+    const std::string path = dir + "/" + name + ".ckpt";
+    WriteCheckpointFile(path, p);
+    return path;
+  };
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const std::string bad_lr = patched("nan_lr", lr_at + 4, nan);
+  const std::string zero_lr = patched("zero_lr", lr_at + 4, 0.0f);
+  const std::string bad_m = patched("nan_m", m_at + array_header.size(), nan);
+  const std::string bad_v = patched("negative_v", v_at + array_header.size(), -1.0f);
+  ExpectLoadError(bad_lr, "'learning_rate' = nan");
+  ExpectLoadError(zero_lr, "'learning_rate' = 0");
+  ExpectLoadError(bad_m, "'adam.m': not finite");
+  ExpectLoadError(bad_v, "'adam.v': not finite and non-negative");
+  for (const std::string& path : {bad_lr, bad_m, bad_v}) {
+    testing::DoubleIntegratorEnv env2(16, testing::DoubleIntegratorParams{});
+    RunnerConfig quiet = rc;
+    quiet.log_dir.clear();
+    Runner other(&env2, SmallConfig(), PpoConfig{}, quiet);
+    EXPECT_THROW(other.LoadCheckpoint(path), std::runtime_error) << path;
+  }
+}
+
 }  // namespace
 }  // namespace springbok::ppo
