@@ -61,24 +61,55 @@ robots::CamDesign ParseDesign(const std::string& text, const env::EnvConfig& tas
   return robots::CamDesign::FromVector(Eigen::Vector4d(v[0], v[1], v[2], v[3]));
 }
 
+// The training configuration of a policy: a policy file's metadata, or for a runner checkpoint
+// (which holds none) the config.yaml of its run directory, the file train saved beside it.
+// Empty, with *source "none", when there is neither.
+std::string TrainingConfiguration(const ppo::LoadedPolicy& loaded, const std::string& policy,
+                                  std::string* source) {
+  if (!loaded.metadata.empty()) {
+    *source = policy;
+    return loaded.metadata;
+  }
+  if (loaded.iteration >= 0) {
+    const fs::path run_config = fs::path(policy).parent_path() / "config.yaml";
+    std::ifstream in(run_config);
+    if (in) {
+      std::ostringstream text;
+      text << in.rdbuf();
+      *source = run_config.string();
+      return text.str();
+    }
+  }
+  *source = "none";
+  return "";
+}
+
 // The task to evaluate on: the policy's training configuration, or another preset with the
 // training's policy interface (FTG, action scaling, rates, history delays, observation) kept.
-env::EnvConfig EvaluationTask(const ppo::LoadedPolicy& loaded, const EvalOptions& o) {
+// *origin says which, for the header.
+env::EnvConfig EvaluationTask(const ppo::LoadedPolicy& loaded, const EvalOptions& o,
+                              std::string* origin) {
   env::EnvConfig trained;
-  bool have_trained = false;
-  if (!loaded.metadata.empty()) {
-    trained = ParseTrainConfig(loaded.metadata, o.policy + " (training configuration)",
-                               DefaultTrainConfig("flat"))
-                  .env;
-    have_trained = true;
+  std::string source;
+  const std::string training = TrainingConfiguration(loaded, o.policy, &source);
+  const bool have_trained = !training.empty();
+  if (have_trained) {
+    trained =
+        ParseTrainConfig(training, source + " (training configuration)", DefaultTrainConfig("flat"))
+            .env;
   }
   env::EnvConfig c;
-  if (o.task.empty()) {
-    c = have_trained ? trained : env::TaskConfig("flat");
-  } else if (have_trained && o.task == trained.task) {
+  if (have_trained && (o.task.empty() || o.task == trained.task)) {
     c = trained;
+    *origin = "the training configuration (" + source + ")";
+  } else if (o.task.empty()) {
+    c = env::TaskConfig("flat");
+    *origin = "the flat preset (no training configuration)";
   } else {
     c = env::TaskConfig(o.task);
+    *origin = "the " + o.task + " preset" +
+              (have_trained ? " with the policy's interface (" + source + ")"
+                            : std::string(" (no training configuration)"));
     if (have_trained) {
       c.physics_dt = trained.physics_dt;
       c.substeps = trained.substeps;
@@ -98,6 +129,7 @@ env::EnvConfig EvaluationTask(const ppo::LoadedPolicy& loaded, const EvalOptions
     TrainConfig base = DefaultTrainConfig(c.task);
     base.env = c;
     c = LoadTrainConfig(o.config_file, base).env;
+    *origin += ", then " + o.config_file;
     if (!o.task.empty() && c.task != o.task) {
       throw std::invalid_argument("--config " + o.config_file + " sets task '" + c.task +
                                   "' but --task is '" + o.task + "'; drop one");
@@ -250,7 +282,9 @@ CLI::App* AddEvalCommand(CLI::App& app, EvalOptions* o) {
   cmd->add_option("--policy", o->policy, "policy.bin or a model_<it>.ckpt of a run")
       ->required()
       ->check(CLI::ExistingFile);
-  cmd->add_option("--task", o->task, "task preset (default: the policy's training task)");
+  cmd->add_option("--task", o->task,
+                  "task preset (default, or the policy's own task: its training configuration, "
+                  "for a checkpoint its run's config.yaml)");
   cmd->add_option("--robot", o->robot, "robot URDF file (default: the policy's training robot)")
       ->check(CLI::ExistingFile);
   cmd->add_option("--config", o->config_file, "YAML overrides of the task")
@@ -305,7 +339,8 @@ int RunEval(const EvalOptions& o) {
                                 std::to_string(env::kMaxThreads) + "]");
   }
   const ppo::LoadedPolicy loaded = ppo::LoadPolicy(o.policy);
-  const env::EnvConfig task = EvaluationTask(loaded, o);
+  std::string origin;
+  const env::EnvConfig task = EvaluationTask(loaded, o, &origin);
   std::vector<robots::CamDesign> designs = CollectDesigns(o, task);
   if (o.skip_infeasible) {
     std::vector<robots::CamDesign> feasible;
@@ -355,6 +390,7 @@ int RunEval(const EvalOptions& o) {
   for (const terrains::TerrainType t : task.curriculum.columns) {
     columns += (columns.empty() ? "" : ", ") + std::string(terrains::TerrainTypeName(t));
   }
+  std::printf("task configuration: %s\n", origin.c_str());
   std::printf("terrain: rows %d to %d of %d, columns %s\n", task.curriculum.min_init_row,
               std::min(task.curriculum.max_init_row, task.curriculum.num_rows - 1),
               task.curriculum.num_rows, columns.c_str());

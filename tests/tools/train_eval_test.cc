@@ -461,6 +461,45 @@ TEST(TrainCommandTest, FlatPolicyInitialisesAHeightScanRun) {
   EXPECT_EQ(RunEval(e), 0);
 }
 
+// A runner checkpoint holds no configuration: eval takes its run's config.yaml (so that a
+// checkpoint and the run's policy.bin are evaluated on the same task), and says so; a checkpoint
+// without its run directory gets the preset.
+TEST(EvalCommandTest, ACheckpointIsEvaluatedOnItsRunsConfiguration) {
+  const std::string dir = TempDir("eval_checkpoint");
+  TrainOptions o = TinyRun(dir, dir + "/run");
+  {
+    std::ofstream out(dir + "/rows.yaml");
+    out << std::ifstream(o.config_file).rdbuf() << "curriculum.num_rows: 3\n";
+  }
+  o.config_file = dir + "/rows.yaml";
+  ASSERT_EQ(RunTrain(o), 0);
+  EvalOptions e;
+  e.designs = {"baseline"};
+  e.episodes = 2;
+  e.episode_length = 0.1;
+  e.out = dir + "/eval";
+  for (const std::string& policy : {o.out + "/model_3.ckpt", o.out + "/policy.bin"}) {
+    e.policy = policy;
+    ::testing::internal::CaptureStdout();
+    ASSERT_EQ(RunEval(e), 0);
+    const std::string printed = ::testing::internal::GetCapturedStdout();
+    const std::string source = policy.ends_with(".ckpt") ? o.out + "/config.yaml" : policy;
+    EXPECT_NE(printed.find("task configuration: the training configuration (" + source + ")"),
+              std::string::npos)
+        << printed;
+    EXPECT_NE(printed.find("of 3, columns flat"), std::string::npos) << printed;
+  }
+  fs::copy_file(o.out + "/model_3.ckpt", dir + "/alone.ckpt");
+  e.policy = dir + "/alone.ckpt";
+  ::testing::internal::CaptureStdout();
+  ASSERT_EQ(RunEval(e), 0);
+  const std::string printed = ::testing::internal::GetCapturedStdout();
+  EXPECT_NE(printed.find("task configuration: the flat preset (no training configuration)"),
+            std::string::npos)
+      << printed;
+  EXPECT_NE(printed.find("rows 0 to 0 of 1, columns flat"), std::string::npos) << printed;
+}
+
 TEST(EvalCommandTest, TerrainRowAndTypeSelectTheTiles) {
   EvalOptions e;
   e.policy = SPRINGBOK_FLAT_TEACHER;
