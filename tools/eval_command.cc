@@ -394,6 +394,20 @@ int RunEval(const EvalOptions& o) {
   std::printf("terrain: rows %d to %d of %d, columns %s\n", task.curriculum.min_init_row,
               std::min(task.curriculum.max_init_row, task.curriculum.num_rows - 1),
               task.curriculum.num_rows, columns.c_str());
+  // A row's numbers describe that row only while the robot stays on its tile: from the spawn
+  // point (the tile centre) the edge is half a tile away. Up to 1.25 times that, `reached` (80 %
+  // of the commanded path) is still decided on the tile.
+  const double path = config.fixed_command
+                          ? config.command.head<2>().norm() * task.termination.episode_length_s
+                          : 0.0;
+  const double to_edge = 0.5 * task.curriculum.tile_size;
+  if (o.terrain_row >= 0 && path > 1.25 * to_edge) {
+    std::printf(
+        "note: the commanded path, %.3g m, is longer than the %.3g m from the spawn point to the "
+        "tile's edge: the rest of each episode is on neighbouring tiles (other rows or columns) "
+        "or the flat border (--episode-length %.3g keeps it on row %d)\n",
+        path, to_edge, 1.25 * to_edge / config.command.head<2>().norm(), o.terrain_row);
+  }
   std::printf("%4s %8s %8s %8s %8s | %9s %9s %8s %9s %8s %8s %8s %9s\n", "#", "qbar", "a", "b",
               "phi0", "reward", "cotr", "track", "fwd_err", "v_x", "falls", "reached", "peak_tau");
   const auto start = std::chrono::steady_clock::now();

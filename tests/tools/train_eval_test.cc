@@ -461,6 +461,31 @@ TEST(TrainCommandTest, FlatPolicyInitialisesAHeightScanRun) {
   EXPECT_EQ(RunEval(e), 0);
 }
 
+// On one row, an episode whose commanded path reaches past the tile (8 m tiles: 4 m from the
+// spawn point to the edge) is noted, with the episode length that keeps `reached` on the row.
+TEST(EvalCommandTest, APathBeyondTheTileIsNoted) {
+  EvalOptions e;
+  e.policy = SPRINGBOK_FLAT_TEACHER;
+  e.task = "rough";
+  e.designs = {"baseline"};
+  e.episodes = 1;
+  e.terrain_row = 3;
+  e.command = "0,0.5,0";
+  e.out = TempDir("eval_path") + "/eval";
+  for (const double length : {10.0, 10.5}) {
+    e.episode_length = length;
+    ::testing::internal::CaptureStdout();
+    ASSERT_EQ(RunEval(e), 0);
+    const std::string printed = ::testing::internal::GetCapturedStdout();
+    const bool noted =
+        printed.find(
+            "note: the commanded path, 5.25 m, is longer than the 4 m from the spawn "
+            "point to the tile's edge") != std::string::npos &&
+        printed.find("(--episode-length 10 keeps it on row 3)") != std::string::npos;
+    EXPECT_EQ(noted, length > 10.0) << printed;
+  }
+}
+
 // A runner checkpoint holds no configuration: eval takes its run's config.yaml (so that a
 // checkpoint and the run's policy.bin are evaluated on the same task), and says so; a checkpoint
 // without its run directory gets the preset.
@@ -532,6 +557,7 @@ TEST(EvalCommandTest, TerrainRowAndTypeSelectTheTiles) {
   const std::string printed = ::testing::internal::GetCapturedStdout();
   EXPECT_NE(printed.find("terrain: rows 7 to 7 of 10, columns stepping_stones"), std::string::npos)
       << printed;
+  EXPECT_EQ(printed.find("note: the commanded path"), std::string::npos) << printed;
   std::istringstream csv(Slurp(e.out + "_episodes.csv"));
   std::string line;
   std::getline(csv, line);
