@@ -90,6 +90,8 @@ std::vector<Field> Fields(EnvConfig* c) {
       {"randomization.command_y", Ref(&z.command_y), "lateral velocity command (m/s)"},
       {"randomization.command_yaw", Ref(&z.command_yaw), "yaw rate command (rad/s)"},
       {"randomization.command_resample_s", &z.command_resample_s, "command resampling period (s)"},
+      {"randomization.spawn_offset", &z.spawn_offset,
+       "spawn point offset from the tile centre, U[-s, s] in x and y (m)"},
       {"history.delay_1", &c->history.delay_1, "first history delay (s)"},
       {"history.delay_2", &c->history.delay_2, "second history delay (s)"},
       {"observation.height_scan", &c->observation.height_scan,
@@ -403,6 +405,12 @@ void ValidateEnvConfig(const EnvConfig& c, std::string_view s) {
   CheckPositive(s, "curriculum.cell_size", c.curriculum.cell_size);
   CheckNonNegative(s, "curriculum.border", c.curriculum.border);
   CheckNonNegative(s, "curriculum.platform_size", c.curriculum.platform_size);
+  CheckNonNegative(s, "randomization.spawn_offset", c.randomization.spawn_offset);
+  if (c.randomization.spawn_offset > 0.5 * c.curriculum.platform_size) {
+    Fail(s, "randomization.spawn_offset", Num(c.randomization.spawn_offset),
+         "must be at most half of curriculum.platform_size (" + Num(c.curriculum.platform_size) +
+             " m)");
+  }
 }
 
 void CheckConfigYaml(const std::string& yaml, std::string_view source) {

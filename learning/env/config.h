@@ -97,6 +97,11 @@ struct RandomizationConfig {
   Range command_y{-0.6, 0.6};        ///< m/s, in B.
   Range command_yaw{-1.2, 1.2};      ///< rad/s.
   double command_resample_s = 10.0;  ///< commands are redrawn this often within an episode (s).
+  /// > 0: the spawn point is offset from the tile centre by U[-s, s] in x and in y (m), at most
+  /// half the spawn platform. At 0 every episode of a tile starts from one pose, so a fixed
+  /// command meets one layout of its stones or steps: on stepping stones row 9 the shipped rough
+  /// teacher reaches 5-79 % depending on the curriculum seed's layout alone.
+  double spawn_offset = 0.0;
 };
 
 /// Observation history delays (DESIGN.md section 5: t - 0.01 s and t - 0.02 s).

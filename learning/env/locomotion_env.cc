@@ -229,7 +229,8 @@ void LocomotionEnv::ResetEnvironment(int env, std::uint64_t episode) {
   }
   ApplyMasses(&slot);
 
-  // Friction, spawn on the tile centre at rest in the standing pose.
+  // Friction, spawn on the tile centre (or randomization.spawn_offset from it) at rest in the
+  // standing pose.
   double mu_sum = 0.0;
   for (int l = 0; l < kNumLegs; ++l) {
     slot.data.foot_friction[l] = rng.Uniform(z.friction);
@@ -237,7 +238,12 @@ void LocomotionEnv::ResetEnvironment(int env, std::uint64_t episode) {
   }
   slot.data.body_friction = mu_sum / kNumLegs;
   s.spawn = curriculum_.TileCentre(s.tile);
-  robots::PlaceStanding(slot.model, curriculum_.world(), s.spawn.x(), s.spawn.y(), &slot.data,
+  double spawn_x = s.spawn.x(), spawn_y = s.spawn.y();
+  if (z.spawn_offset > 0.0) {  // no draws without it: runs without the key keep their streams
+    spawn_x += rng.Uniform(-z.spawn_offset, z.spawn_offset);
+    spawn_y += rng.Uniform(-z.spawn_offset, z.spawn_offset);
+  }
+  robots::PlaceStanding(slot.model, curriculum_.world(), spawn_x, spawn_y, &slot.data,
                         config_.spawn_clearance);
   slot.data.time = 0.0;
   slot.data.qd_target.setZero();

@@ -115,6 +115,9 @@ TEST(EnvConfigTest, BadValuesGiveClearErrors) {
               {"termination.episode_length_s", "at most 3600"});
   ExpectError("num_envs: 100000000\n", {"num_envs", "100000000"});
   ExpectError("threads: 70000\n", {"threads", "70000"});
+  ExpectError("randomization.spawn_offset: -0.1\n", {"randomization.spawn_offset", "-0.1"});
+  ExpectError("randomization.spawn_offset: 1.5\n", {"test.yaml", "randomization.spawn_offset",
+                                                    "1.5", "half of curriculum.platform_size"});
 }
 
 // YAML parsers keep one of two equal keys (yaml-cpp iterates both, a rebuilt mapping keeps the

@@ -324,6 +324,30 @@ TEST(LocomotionEnvTest, RandomisationWithinRanges) {
   EXPECT_NE(env.state(0).designs[0].a, env.state(1).designs[0].a);
 }
 
+// randomization.spawn_offset spreads the start over the spawn platform, U[-s, s] in x and y
+// about the tile centre (at 0, PushesCommandsAndTiles: exactly the centre), the same for the
+// same seed; the platform test of the curriculum still measures from the centre.
+TEST(LocomotionEnvTest, SpawnOffsetSpreadsTheStartOverThePlatform) {
+  EnvConfig c = TaskConfig("rough");
+  c.num_envs = 32;
+  c.randomization.spawn_offset = 0.5;
+  LocomotionEnv env(c), again(c);
+  ppo::VecEnvOutput out, out_again;
+  env.Reset(5, &out);
+  again.Reset(5, &out_again);
+  double largest = 0.0;
+  for (int i = 0; i < c.num_envs; ++i) {
+    const Eigen::Vector3d centre = env.curriculum().TileCentre(env.state(i).tile);
+    EXPECT_EQ(env.state(i).spawn, centre);
+    const Eigen::Vector2d offset(env.data(i).q[0] - centre.x(), env.data(i).q[1] - centre.y());
+    EXPECT_LE(offset.cwiseAbs().maxCoeff(), 0.5) << i;
+    largest = std::max(largest, offset.cwiseAbs().maxCoeff());
+    EXPECT_EQ(env.data(i).q, again.data(i).q) << i;
+  }
+  EXPECT_GT(largest, 0.4) << "32 robots, two coordinates each, spread over +-0.5 m";
+  EXPECT_NE(env.data(0).q[0], env.data(1).q[0]);
+}
+
 // Pushes come at random times within the configured magnitudes; commands are redrawn within
 // the episode; each robot spawns at the centre of its curriculum tile.
 TEST(LocomotionEnvTest, PushesCommandsAndTiles) {
