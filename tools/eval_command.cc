@@ -395,12 +395,13 @@ int RunEval(const EvalOptions& o) {
               std::min(task.curriculum.max_init_row, task.curriculum.num_rows - 1),
               task.curriculum.num_rows, columns.c_str());
   // A row's numbers describe that row only while the robot stays on its tile: from the spawn
-  // point (the tile centre) the edge is half a tile away. Up to 1.25 times that, `reached` (80 %
-  // of the commanded path) is still decided on the tile.
+  // point (the tile centre, or up to spawn_offset from it) the edge is at least half a tile less
+  // the offset away. Up to 1.25 times that, `reached` (80 % of the commanded path) is still
+  // decided on the tile.
   const double path = config.fixed_command
                           ? config.command.head<2>().norm() * task.termination.episode_length_s
                           : 0.0;
-  const double to_edge = 0.5 * task.curriculum.tile_size;
+  const double to_edge = 0.5 * task.curriculum.tile_size - task.randomization.spawn_offset;
   if (o.terrain_row >= 0 && path > 1.25 * to_edge) {
     std::printf(
         "note: the commanded path, %.3g m, is longer than the %.3g m from the spawn point to the "

@@ -471,7 +471,8 @@ TEST(EvalCommandTest, APathBeyondTheTileIsNoted) {
   e.episodes = 1;
   e.terrain_row = 3;
   e.command = "0,0.5,0";
-  e.out = TempDir("eval_path") + "/eval";
+  const std::string dir = TempDir("eval_path");
+  e.out = dir + "/eval";
   for (const double length : {10.0, 10.5}) {
     e.episode_length = length;
     ::testing::internal::CaptureStdout();
@@ -484,6 +485,18 @@ TEST(EvalCommandTest, APathBeyondTheTileIsNoted) {
         printed.find("(--episode-length 10 keeps it on row 3)") != std::string::npos;
     EXPECT_EQ(noted, length > 10.0) << printed;
   }
+  // Starts up to 1 m off the centre leave 3 m to the edge: 7.5 s at 0.5 m/s is the most.
+  const std::string offset = dir + "/offset.yaml";
+  std::ofstream(offset) << "randomization.spawn_offset: 1\n";
+  e.config_file = offset;
+  e.episode_length = 8.0;
+  ::testing::internal::CaptureStdout();
+  ASSERT_EQ(RunEval(e), 0);
+  const std::string printed = ::testing::internal::GetCapturedStdout();
+  EXPECT_NE(printed.find("longer than the 3 m from the spawn point to the tile's edge"),
+            std::string::npos)
+      << printed;
+  EXPECT_NE(printed.find("(--episode-length 7.5 keeps it on row 3)"), std::string::npos) << printed;
 }
 
 // A runner checkpoint holds no configuration: eval takes its run's config.yaml (so that a
