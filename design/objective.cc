@@ -41,14 +41,14 @@ void Summarise(DesignEvaluation* r) {
   }
 }
 
-int MetricIndex(const std::string& name) {
+}  // namespace
+
+int EvaluationMetricIndex(const std::string& name) {
   const auto& names = EvaluationMetricNames();
   const auto it = std::find(names.begin(), names.end(), name);
   if (it == names.end()) throw std::out_of_range("unknown evaluation metric '" + name + "'");
   return static_cast<int>(it - names.begin());
 }
-
-}  // namespace
 
 void EvaluationConfig::Validate() const {
   if (episodes < 1) {
@@ -85,9 +85,11 @@ const std::vector<std::string>& EvaluationMetricNames() {
   return names;
 }
 
-double DesignEvaluation::Mean(const std::string& name) const { return mean.at(MetricIndex(name)); }
+double DesignEvaluation::Mean(const std::string& name) const {
+  return mean.at(EvaluationMetricIndex(name));
+}
 double DesignEvaluation::StdError(const std::string& name) const {
-  return std_error.at(MetricIndex(name));
+  return std_error.at(EvaluationMetricIndex(name));
 }
 
 void CheckPolicyFitsTask(const ppo::ActorCriticConfig& policy, const env::EnvConfig& task,
@@ -136,6 +138,8 @@ std::vector<DesignEvaluation> EvaluateDesigns(const ppo::ActorCritic& policy,
     DesignEvaluation r;
     r.design = d;
     r.episodes.assign(N, std::vector<double>(kNumEvalMetrics, 0.0));
+    r.terrain_col.resize(N);
+    for (int i = 0; i < N; ++i) r.terrain_col[i] = environment.state(i).tile.col;
     std::vector<char> finished(N, 0);
     std::vector<double> vx_sum(N, 0.0), err_sum(N, 0.0), progress(N, 0.0);
     std::vector<int> steps(N, 0);

@@ -42,11 +42,15 @@ struct EvaluationConfig {
 ///   reached            1 if the episode did not fall and progress >= 0.8 (the rough-terrain
 ///                      criterion: 80% of the commanded distance without falling)
 const std::vector<std::string>& EvaluationMetricNames();
+/// Index of metric `name` in EvaluationMetricNames() (std::out_of_range for an unknown name).
+int EvaluationMetricIndex(const std::string& name);
 
 struct DesignEvaluation {
   robots::CamDesign design;
   std::vector<std::vector<double>> episodes;  ///< [episode][metric]
-  std::vector<double> mean, std_error;        ///< per metric; std_error = sample std / sqrt(N)
+  /// Per episode: its tile's column of the task's curriculum (index into curriculum.columns).
+  std::vector<int> terrain_col;
+  std::vector<double> mean, std_error;  ///< per metric; std_error = sample std / sqrt(N)
   /// Mean of metric `name` (std::out_of_range for an unknown name).
   double Mean(const std::string& name) const;
   double StdError(const std::string& name) const;

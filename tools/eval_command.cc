@@ -221,18 +221,20 @@ struct EvalOutputs {
 };
 
 // Writes the results and replaces the three files together.
-void WriteOutputs(EvalOutputs* out, const std::vector<design::DesignEvaluation>& results) {
+void WriteOutputs(EvalOutputs* out, const env::EnvConfig& task,
+                  const std::vector<design::DesignEvaluation>& results) {
   const auto& names = design::EvaluationMetricNames();
   {
     std::ofstream& f = out->episodes;
-    f << "design,qbar,a,b,phi0,episode";
+    f << "design,qbar,a,b,phi0,episode,terrain";
     for (const auto& n : names) f << ',' << n;
     f << '\n';
     for (std::size_t k = 0; k < results.size(); ++k) {
       const auto& r = results[k];
       for (std::size_t e = 0; e < r.episodes.size(); ++e) {
         f << k << ',' << Num(r.design.q_bar) << ',' << Num(r.design.a) << ',' << Num(r.design.b)
-          << ',' << Num(r.design.phi0) << ',' << e;
+          << ',' << Num(r.design.phi0) << ',' << e << ','
+          << terrains::TerrainTypeName(task.curriculum.columns.at(r.terrain_col[e]));
         for (double v : r.episodes[e]) f << ',' << Num(v);
         f << '\n';
       }
@@ -273,6 +275,34 @@ void WriteOutputs(EvalOutputs* out, const std::vector<design::DesignEvaluation>&
     f << "]}\n";
   }
   out->files.Commit();
+}
+
+// Reached and fall rate over all designs' episodes on each terrain column of the task, with
+// their binomial standard errors: a task of several columns (the rough preset's stepping stones,
+// flat and rough) mixes terrains of very different difficulty in every design's mean.
+void PrintByTerrain(const env::EnvConfig& task,
+                    const std::vector<design::DesignEvaluation>& results) {
+  const int reached = design::EvaluationMetricIndex("reached");
+  const int fell = design::EvaluationMetricIndex("fell");
+  const std::size_t cols = task.curriculum.columns.size();
+  std::vector<double> episodes(cols, 0.0), reached_sum(cols, 0.0), fell_sum(cols, 0.0);
+  for (const auto& r : results) {
+    for (std::size_t e = 0; e < r.episodes.size(); ++e) {
+      const auto c = static_cast<std::size_t>(r.terrain_col[e]);
+      episodes[c] += 1.0;
+      reached_sum[c] += r.episodes[e][reached];
+      fell_sum[c] += r.episodes[e][fell];
+    }
+  }
+  std::printf("by terrain column, all designs:\n");
+  for (std::size_t c = 0; c < cols; ++c) {
+    if (episodes[c] == 0.0) continue;
+    const double p = reached_sum[c] / episodes[c], f = fell_sum[c] / episodes[c];
+    std::printf("  %-16s reached %.4f +- %.4f, fall rate %.4f +- %.4f (%.0f episodes)\n",
+                std::string(terrains::TerrainTypeName(task.curriculum.columns[c])).c_str(), p,
+                std::sqrt(p * (1.0 - p) / episodes[c]), f, std::sqrt(f * (1.0 - f) / episodes[c]),
+                episodes[c]);
+  }
 }
 
 }  // namespace
@@ -421,20 +451,23 @@ int RunEval(const EvalOptions& o) {
             e.Mean("fell"), e.Mean("reached"), e.Mean("peak_torque"));
         std::fflush(stdout);
       });
-  WriteOutputs(&outputs, results);
-  double falls = 0.0, err = 0.0, track = 0.0;
+  WriteOutputs(&outputs, task, results);
+  double falls = 0.0, err = 0.0, track = 0.0, reached = 0.0;
   for (const auto& r : results) {
     falls += r.Mean("fell");
     err += r.Mean("forward_error");
     track += r.Mean("tracking_error");
+    reached += r.Mean("reached");
   }
   const double n = static_cast<double>(results.size());
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (task.curriculum.columns.size() > 1) PrintByTerrain(task, results);
   std::printf(
-      "all designs: fall rate %.4f, forward error %.4f m/s, tracking error %.4f m/s; %.1f s; "
-      "wrote %s_episodes.csv, %s_summary.csv, %s_summary.json\n",
-      falls / n, err / n, track / n, wall, o.out.c_str(), o.out.c_str(), o.out.c_str());
+      "all designs: fall rate %.4f, reached %.4f, forward error %.4f m/s, tracking error %.4f "
+      "m/s; %.1f s; wrote %s_episodes.csv, %s_summary.csv, %s_summary.json\n",
+      falls / n, reached / n, err / n, track / n, wall, o.out.c_str(), o.out.c_str(),
+      o.out.c_str());
   return 0;
 }
 

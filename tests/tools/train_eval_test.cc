@@ -8,6 +8,8 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
+#include <numeric>
 #include <sstream>
 
 #include "design/objective.h"
@@ -591,6 +593,70 @@ TEST(EvalCommandTest, TerrainRowAndTypeSelectTheTiles) {
     ++episodes;
   }
   EXPECT_EQ(episodes, 4);
+}
+
+// Each episode is labelled with its tile's terrain, and the labels are the ground it walked on:
+// the flat teacher (no height scan) walks on the flat column and falls into the gaps of the
+// hardest stepping stones (0.3 m stones, 0.3 m gaps).
+TEST(EvalCommandTest, EpisodesAreLabelledAndSummarisedByTerrainColumn) {
+  const std::string dir = TempDir("eval_by_terrain");
+  {
+    std::ofstream yaml(dir + "/columns.yaml");
+    yaml << "curriculum.columns: [stepping_stones, flat]\n";
+  }
+  EvalOptions e;
+  e.policy = SPRINGBOK_FLAT_TEACHER;
+  e.task = "rough";
+  e.config_file = dir + "/columns.yaml";
+  e.designs = {"baseline"};
+  e.episodes = 8;
+  e.episode_length = 4.0;
+  e.terrain_row = 9;
+  e.out = dir + "/eval";
+  ::testing::internal::CaptureStdout();
+  ASSERT_EQ(RunEval(e), 0);
+  const std::string printed = ::testing::internal::GetCapturedStdout();
+  std::istringstream csv(Slurp(e.out + "_episodes.csv"));
+  std::string line;
+  std::getline(csv, line);
+  std::vector<std::string> header;
+  {
+    std::stringstream h(line);
+    std::string cell;
+    while (std::getline(h, cell, ',')) header.push_back(cell);
+  }
+  const auto column = [&](const std::string& name) {
+    return std::find(header.begin(), header.end(), name) - header.begin();
+  };
+  const long terrain = column("terrain"), fell = column("fell"), reached = column("reached");
+  ASSERT_LT(std::max({terrain, fell, reached}), static_cast<long>(header.size())) << line;
+  std::map<std::string, std::vector<double>> falls, reaches;
+  while (std::getline(csv, line)) {
+    std::vector<std::string> cells;
+    std::stringstream r(line);
+    std::string cell;
+    while (std::getline(r, cell, ',')) cells.push_back(cell);
+    ASSERT_EQ(cells.size(), header.size()) << line;
+    falls[cells[terrain]].push_back(std::stod(cells[fell]));
+    reaches[cells[terrain]].push_back(std::stod(cells[reached]));
+  }
+  ASSERT_EQ(falls.size(), 2u);
+  ASSERT_EQ(falls["flat"].size(), 4u);
+  ASSERT_EQ(falls["stepping_stones"].size(), 4u);
+  const auto mean = [](const std::vector<double>& v) {
+    return std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
+  };
+  EXPECT_EQ(mean(falls["flat"]), 0.0);
+  EXPECT_EQ(mean(reaches["flat"]), 1.0);
+  EXPECT_GE(mean(falls["stepping_stones"]), 0.75);
+  char expected[160];
+  std::snprintf(expected, sizeof(expected), "  %-16s reached %.4f +- ", "flat",
+                mean(reaches["flat"]));
+  EXPECT_NE(printed.find("by terrain column, all designs:"), std::string::npos) << printed;
+  EXPECT_NE(printed.find(expected), std::string::npos) << printed;
+  std::snprintf(expected, sizeof(expected), "  %-16s reached %.4f +- ", "stepping_stones",
+                mean(reaches["stepping_stones"]));
+  EXPECT_NE(printed.find(expected), std::string::npos) << printed;
 }
 
 TEST(TrainCommandTest, ShippedEvaluatesTheShippedTeacher) {
