@@ -465,6 +465,15 @@ int RunTrain(const TrainOptions& o) {
           "zero weights\n",
           P0, P);
     }
+    const int Z0 = initial.policy.config.latent_dim, Z = policy.latent_dim;
+    if (Z0 < Z) {  // policy.latent_dim raised: more channels from the privileged observation
+      initial.policy = ppo::WidenLatent(initial.policy, Z);
+      initial.optimizer.reset();
+      std::printf(
+          "  latent widened from %d to %d: the new channels start with zero weights in the "
+          "actor\n",
+          Z0, Z);
+    }
     runner.InitializePolicy(initial.policy, initial.optimizer ? &*initial.optimizer : nullptr);
     if (initial.optimizer) {
       std::printf("  with the checkpoint's Adam state (step %lld); learning rate %.3g\n",

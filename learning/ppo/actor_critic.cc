@@ -136,6 +136,47 @@ ActorCritic WidenPrivileged(const ActorCritic& from, int privileged_dim) {
   return to;
 }
 
+ActorCritic WidenLatent(const ActorCritic& from, int latent_dim) {
+  const int Z0 = from.config.latent_dim, O = from.config.obs_dim;
+  if (latent_dim < Z0) {
+    throw std::invalid_argument("WidenLatent: latent_dim " + std::to_string(latent_dim) +
+                                " is smaller than the policy's " + std::to_string(Z0));
+  }
+  ActorCriticConfig config = from.config;
+  config.latent_dim = latent_dim;
+  ActorCritic to = MakeActorCritic(config, 0);
+  // Encoder: every layer but the last as it was; the last one's first Z0 outputs (columns of W,
+  // entries of b) as they were, the others keep their fresh initialisation.
+  {
+    const int last = from.encoder.NumLayers() - 1;
+    const float* a = from.encoder_theta();
+    float* b = to.theta.data() + to.encoder_offset;
+    std::copy(a, a + from.encoder.ParamOffset(last), b);
+    const nn::DenseShape l_src = from.encoder.Layer(last), l_dst = to.encoder.Layer(last);
+    const float* src = a + from.encoder.ParamOffset(last);
+    float* dst = b + to.encoder.ParamOffset(last);
+    nn::MatrixMap(dst, l_dst.in, l_dst.out).leftCols(Z0) =
+        nn::ConstMatrixMap(src, l_src.in, l_src.out);
+    std::copy(src + l_src.in * l_src.out, src + l_src.NumParams(), dst + l_dst.in * l_dst.out);
+  }
+  // Actor: its first layer reads [o | latent]; the rows of the new latent values are zero.
+  {
+    const float* a = from.actor_theta();
+    float* b = to.theta.data() + to.actor_offset;
+    const nn::DenseShape l0_src = from.actor.Layer(0), l0_dst = to.actor.Layer(0);
+    nn::MatrixMap W(b, l0_dst.in, l0_dst.out);
+    W.setZero();
+    W.topRows(O + Z0) = nn::ConstMatrixMap(a, l0_src.in, l0_src.out);
+    std::copy(a + l0_src.in * l0_src.out, a + from.actor.NumParams(), b + l0_dst.in * l0_dst.out);
+  }
+  to.theta.segment(to.critic_offset, to.critic.NumParams()) =
+      from.theta.segment(from.critic_offset, from.critic.NumParams());
+  to.theta.segment(to.log_std_offset, config.action_dim) = from.log_std();
+  to.obs_normalizer = from.obs_normalizer;
+  to.privileged_normalizer = from.privileged_normalizer;
+  return to;
+}
+
 const nn::Matrix& ActorForward(const ActorCritic& ac, const nn::ConstMatrixRef& obs,
                                const nn::ConstMatrixRef& privileged, ActorCriticWorkspace* ws) {
   const int O = ac.config.obs_dim, Z = ac.config.latent_dim;

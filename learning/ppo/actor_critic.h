@@ -66,6 +66,15 @@ ActorCritic MakeActorCritic(const ActorCriticConfig& config, std::uint64_t seed)
 /// std::invalid_argument if privileged_dim is smaller.
 ActorCritic WidenPrivileged(const ActorCritic& from, int privileged_dim);
 
+/// `from` with a wider latent of `latent_dim` >= from's: the encoder's new outputs (appended after
+/// the old ones) start from a fresh initialisation of its last layer, and the actor's first-layer
+/// rows that read them are zero, so the result's actions and values equal `from`'s; everything
+/// else (the critic, log_std, the normalisers) is copied. Fine-tuning then grows the new
+/// channels (the actor's rows get a gradient from the first batch, the encoder's new outputs as
+/// soon as those rows are non-zero). For a teacher whose 16 latent values carry the whole height
+/// scan. Throws std::invalid_argument if latent_dim is smaller.
+ActorCritic WidenLatent(const ActorCritic& from, int latent_dim);
+
 /// Buffers of one forward/backward pass at a fixed batch size.
 struct ActorCriticWorkspace {
   nn::MlpWorkspace encoder, actor, critic;

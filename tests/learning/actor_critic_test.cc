@@ -140,5 +140,45 @@ TEST(ActorCriticTest, WidenPrivilegedKeepsTheOutputsAndLearnsTheNewFeatures) {
   EXPECT_THROW(WidenPrivileged(narrow, 3), std::invalid_argument);
 }
 
+TEST(ActorCriticTest, WidenLatentKeepsTheOutputsAndLearnsTheNewChannels) {
+  std::mt19937_64 rng(8);
+  ActorCritic narrow = MakeActorCritic(SmallConfig(), 9);
+  const int B = 20;
+  const nn::Matrix obs = RandomMatrix(B, 3, &rng), priv = RandomMatrix(B, 4, &rng);
+  narrow.obs_normalizer.Update(2.0f * obs);
+  narrow.privileged_normalizer.Update(3.0f * priv.array() - 1.0f);
+  const ActorCritic wide = WidenLatent(narrow, 5);
+  ASSERT_EQ(wide.config.latent_dim, 5);
+  EXPECT_EQ(wide.encoder.widths, (std::vector<int>{4, 6, 5}));
+  EXPECT_EQ(wide.actor.widths, (std::vector<int>{3 + 5, 7, 5, 2}));
+  EXPECT_EQ(wide.critic.widths, narrow.critic.widths);
+  EXPECT_EQ(wide.privileged_normalizer.mean, narrow.privileged_normalizer.mean);
+  EXPECT_EQ(wide.log_std(), narrow.log_std());
+
+  ActorCriticWorkspace ws_n, ws_w;
+  const nn::Matrix mu_n = DeterministicAction(narrow, obs, priv, &ws_n);
+  const nn::Matrix mu_w = DeterministicAction(wide, obs, priv, &ws_w);
+  EXPECT_LT((mu_w - mu_n).cwiseAbs().maxCoeff(), 1e-6f);
+  const nn::Matrix v_n = CriticForward(narrow, obs, priv, &ws_n);
+  const nn::Matrix v_w = CriticForward(wide, obs, priv, &ws_w);
+  EXPECT_LT((v_w - v_n).cwiseAbs().maxCoeff(), 1e-6f);
+  // The new latent channels are not constant: the encoder's new outputs carry the input.
+  const nn::Matrix latent = nn::MlpForward(wide.encoder, wide.encoder_theta(), priv, &ws_w.encoder);
+  EXPECT_GT(
+      (latent.rightCols(3).rowwise() - latent.rightCols(3).colwise().mean()).cwiseAbs().maxCoeff(),
+      1e-3f);
+
+  // Gradient of sum(mu) on the actor's first-layer rows that read the new channels: non-zero.
+  ActorForward(wide, obs, priv, &ws_w);
+  CriticForward(wide, obs, priv, &ws_w);
+  nn::Vector grad = nn::Vector::Zero(wide.num_params);
+  const nn::Matrix ones_mu = nn::Matrix::Ones(B, 2), ones_v = nn::Matrix::Ones(B, 1);
+  ActorCriticBackward(wide, priv, ones_mu, ones_v, &ws_w, &grad);
+  const nn::ConstMatrixMap dW_actor(grad.data() + wide.actor_offset, 3 + 5, 7);
+  EXPECT_GT(dW_actor.bottomRows(3).cwiseAbs().maxCoeff(), 1e-4f);
+
+  EXPECT_THROW(WidenLatent(narrow, 1), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace springbok::ppo

@@ -463,6 +463,43 @@ TEST(TrainCommandTest, FlatPolicyInitialisesAHeightScanRun) {
   EXPECT_EQ(RunEval(e), 0);
 }
 
+// A run with a wider policy.latent_dim starts from a narrower checkpoint by widening it (the
+// equivalence is actor_critic_test's); its Adam moments, for the narrower network, are dropped.
+TEST(TrainCommandTest, InitWidensTheLatent) {
+  const std::string dir = TempDir("widen_latent");
+  TrainOptions narrow = TinyRun(dir, dir + "/narrow");
+  narrow.iterations = 2;
+  ASSERT_EQ(RunTrain(narrow), 0);
+  ASSERT_EQ(ppo::LoadPolicy(narrow.out + "/policy.bin").policy.config.latent_dim, 16);
+  const std::string wide_yaml = dir + "/wide.yaml";
+  std::ofstream(wide_yaml) << Slurp(TinyConfig(dir)) << "policy.latent_dim: 24\n";
+  TrainOptions wide = TinyRun(dir, dir + "/wide");
+  wide.config_file = wide_yaml;
+  wide.iterations = 1;
+  wide.init = narrow.out + "/model_2.ckpt";
+  ::testing::internal::CaptureStdout();
+  ASSERT_EQ(RunTrain(wide), 0);
+  const std::string printed = ::testing::internal::GetCapturedStdout();
+  EXPECT_NE(printed.find("latent widened from 16 to 24"), std::string::npos) << printed;
+  EXPECT_NE(printed.find("Adam from zero moments"), std::string::npos) << printed;
+  const ppo::LoadedPolicy loaded = ppo::LoadPolicy(wide.out + "/policy.bin");
+  EXPECT_EQ(loaded.policy.config.latent_dim, 24);
+  EXPECT_EQ(loaded.policy.actor.widths.front(), loaded.policy.config.obs_dim + 24);
+  // Narrowing is not a widening: the run's configuration must match the policy.
+  const std::string narrower_yaml = dir + "/narrower.yaml";
+  std::ofstream(narrower_yaml) << Slurp(TinyConfig(dir)) << "policy.latent_dim: 8\n";
+  TrainOptions narrower = TinyRun(dir, dir + "/narrower");
+  narrower.config_file = narrower_yaml;
+  narrower.init = narrow.out + "/policy.bin";
+  try {
+    RunTrain(narrower);
+    ADD_FAILURE() << "no error for a latent of 8 from a policy of 16";
+  } catch (const std::invalid_argument& err) {
+    EXPECT_NE(std::string(err.what()).find("latent_dim"), std::string::npos) << err.what();
+  }
+  EXPECT_FALSE(fs::exists(narrower.out + "/config.yaml"));
+}
+
 // On one row, an episode whose commanded path reaches past the tile (8 m tiles: 4 m from the
 // spawn point to the edge) is noted, with the episode length that keeps `reached` on the row.
 TEST(EvalCommandTest, APathBeyondTheTileIsNoted) {
