@@ -38,6 +38,23 @@ std::string Slurp(const std::string& path) {
   return s.str();
 }
 
+// The rows of a CSV file (no quoting), the header first, each split at its commas.
+std::vector<std::vector<std::string>> ReadCsv(const std::string& path) {
+  std::vector<std::vector<std::string>> rows;
+  std::istringstream in(Slurp(path));
+  for (std::string line; std::getline(in, line);) {
+    std::vector<std::string>& cells = rows.emplace_back();
+    std::stringstream r(line);
+    for (std::string cell; std::getline(r, cell, ',');) cells.push_back(cell);
+  }
+  return rows;
+}
+
+// Index of column `name` in a CSV header (header.size() if it has none).
+long ColumnOf(const std::vector<std::string>& header, const std::string& name) {
+  return std::find(header.begin(), header.end(), name) - header.begin();
+}
+
 void ExpectConfigError(const std::string& yaml, const std::vector<std::string>& fragments) {
   try {
     ParseTrainConfig(yaml, "my.yaml", DefaultTrainConfig("flat"));
@@ -610,26 +627,14 @@ TEST(EvalCommandTest, TerrainRowAndTypeSelectTheTiles) {
   EXPECT_NE(printed.find("terrain: rows 7 to 7 of 10, columns stepping_stones"), std::string::npos)
       << printed;
   EXPECT_EQ(printed.find("note: the commanded path"), std::string::npos) << printed;
-  std::istringstream csv(Slurp(e.out + "_episodes.csv"));
-  std::string line;
-  std::getline(csv, line);
-  std::vector<std::string> header;
-  {
-    std::stringstream h(line);
-    std::string cell;
-    while (std::getline(h, cell, ',')) header.push_back(cell);
+  const std::vector<std::vector<std::string>> csv = ReadCsv(e.out + "_episodes.csv");
+  ASSERT_EQ(csv.size(), 1u + 4u);
+  const long row_col = ColumnOf(csv[0], "terrain_row");
+  ASSERT_LT(row_col, static_cast<long>(csv[0].size()));
+  for (std::size_t k = 1; k < csv.size(); ++k) {
+    ASSERT_EQ(csv[k].size(), csv[0].size());
+    EXPECT_EQ(std::stod(csv[k][row_col]), 7.0) << k;
   }
-  const auto row_col = std::find(header.begin(), header.end(), "terrain_row") - header.begin();
-  ASSERT_LT(row_col, static_cast<long>(header.size()));
-  int episodes = 0;
-  while (std::getline(csv, line)) {
-    std::stringstream r(line);
-    std::string cell;
-    for (long k = 0; k <= row_col; ++k) std::getline(r, cell, ',');
-    EXPECT_EQ(std::stod(cell), 7.0) << line;
-    ++episodes;
-  }
-  EXPECT_EQ(episodes, 4);
 }
 
 // Each episode is labelled with its tile's terrain, and the labels are the ground it walked on:
@@ -653,29 +658,17 @@ TEST(EvalCommandTest, EpisodesAreLabelledAndSummarisedByTerrainColumn) {
   ::testing::internal::CaptureStdout();
   ASSERT_EQ(RunEval(e), 0);
   const std::string printed = ::testing::internal::GetCapturedStdout();
-  std::istringstream csv(Slurp(e.out + "_episodes.csv"));
-  std::string line;
-  std::getline(csv, line);
-  std::vector<std::string> header;
-  {
-    std::stringstream h(line);
-    std::string cell;
-    while (std::getline(h, cell, ',')) header.push_back(cell);
-  }
-  const auto column = [&](const std::string& name) {
-    return std::find(header.begin(), header.end(), name) - header.begin();
-  };
-  const long terrain = column("terrain"), fell = column("fell"), reached = column("reached");
-  ASSERT_LT(std::max({terrain, fell, reached}), static_cast<long>(header.size())) << line;
+  const std::vector<std::vector<std::string>> csv = ReadCsv(e.out + "_episodes.csv");
+  ASSERT_FALSE(csv.empty());
+  const std::vector<std::string>& header = csv[0];
+  const long terrain = ColumnOf(header, "terrain"), fell = ColumnOf(header, "fell"),
+             reached = ColumnOf(header, "reached");
+  ASSERT_LT(std::max({terrain, fell, reached}), static_cast<long>(header.size()));
   std::map<std::string, std::vector<double>> falls, reaches;
-  while (std::getline(csv, line)) {
-    std::vector<std::string> cells;
-    std::stringstream r(line);
-    std::string cell;
-    while (std::getline(r, cell, ',')) cells.push_back(cell);
-    ASSERT_EQ(cells.size(), header.size()) << line;
-    falls[cells[terrain]].push_back(std::stod(cells[fell]));
-    reaches[cells[terrain]].push_back(std::stod(cells[reached]));
+  for (std::size_t k = 1; k < csv.size(); ++k) {
+    ASSERT_EQ(csv[k].size(), header.size()) << k;
+    falls[csv[k][terrain]].push_back(std::stod(csv[k][fell]));
+    reaches[csv[k][terrain]].push_back(std::stod(csv[k][reached]));
   }
   ASSERT_EQ(falls.size(), 2u);
   ASSERT_EQ(falls["flat"].size(), 4u);
