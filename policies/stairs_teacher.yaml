@@ -1,8 +1,9 @@
 task: stairs
+robot: anymal_c
 num_envs: 1024
 physics_dt: 0.0050000000000000001
 substeps: 4
-threads: 2
+threads: 1
 spawn_clearance: 0.02
 ftg.base_frequency: 1.25
 ftg.clearance: 0.20000000000000001
@@ -13,7 +14,7 @@ action.joint_scale: 0.25
 action.clip: 10
 rewards.tracking_lin_vel: 1
 rewards.tracking_yaw_rate: 0.5
-rewards.sigma_lin: 0.25
+rewards.sigma_lin: 0.10000000000000001
 rewards.sigma_yaw: 0.25
 rewards.lin_vel_z: -2
 rewards.ang_vel_xy: -0.050000000000000003
@@ -42,10 +43,11 @@ randomization.push_interval: [4, 8]
 randomization.push_duration: 0.10000000000000001
 randomization.link_mass: 0.10000000000000001
 randomization.payload_mass: 0
-randomization.command_x: [0.5, 1.2]
+randomization.command_x: [0.69999999999999996, 1.2]
 randomization.command_y: [-0.29999999999999999, 0.29999999999999999]
 randomization.command_yaw: [-0.5, 0.5]
 randomization.command_resample_s: 10
+randomization.spawn_offset: 0
 history.delay_1: 0.01
 history.delay_2: 0.02
 observation.height_scan: true
@@ -67,7 +69,7 @@ curriculum.platform_size: 2
 curriculum.max_init_row: 4
 curriculum.min_init_row: 0
 curriculum.seed: 0
-train.iterations: 3000
+train.iterations: 1500
 policy.latent_dim: 16
 policy.encoder_hidden: [256, 128]
 policy.actor_hidden: [256, 128, 64]
