@@ -47,6 +47,7 @@ randomization.command_x: [0.5, 1.2]
 randomization.command_y: [-0.29999999999999999, 0.29999999999999999]
 randomization.command_yaw: [-0.5, 0.5]
 randomization.command_resample_s: 10
+randomization.spawn_offset: 0.5
 history.delay_1: 0.01
 history.delay_2: 0.02
 observation.height_scan: true
@@ -60,7 +61,7 @@ design_bounds.a: [0, 0.10000000000000001]
 design_bounds.b: [0, 0.10000000000000001]
 design_bounds.phi0: [-1.5707963267948966, 1.5707963267948966]
 curriculum.num_rows: 10
-curriculum.columns: [stepping_stones, stepping_stones, stepping_stones, rough]
+curriculum.columns: [stepping_stones, stepping_stones, rough, flat]
 curriculum.tile_size: 8
 curriculum.cell_size: 0.10000000000000001
 curriculum.border: 2
@@ -68,8 +69,8 @@ curriculum.platform_size: 2
 curriculum.max_init_row: 4
 curriculum.min_init_row: 0
 curriculum.seed: 0
-train.iterations: 1500
-policy.latent_dim: 16
+train.iterations: 2000
+policy.latent_dim: 64
 policy.encoder_hidden: [256, 128]
 policy.actor_hidden: [256, 128, 64]
 policy.critic_hidden: [256, 128, 64]
