@@ -102,6 +102,22 @@ ActorCritic MakeActorCritic(const ActorCriticConfig& config, std::uint64_t seed)
   return ac;
 }
 
+namespace {
+
+// Copies MLP `src` (parameters a) into `dst` (parameters b), whose first layer has the same
+// outputs and `in_copied` of its inputs in common (the leading rows of W, which is in x out, row
+// major); the other rows are 0.
+void CopyMlpWidenedInput(const nn::MlpShape& src, const float* a, const nn::MlpShape& dst, float* b,
+                         int in_copied) {
+  const nn::DenseShape l0_src = src.Layer(0), l0_dst = dst.Layer(0);
+  nn::MatrixMap W(b, l0_dst.in, l0_dst.out);
+  W.setZero();
+  W.topRows(in_copied) = nn::ConstMatrixMap(a, l0_src.in, l0_src.out).topRows(in_copied);
+  std::copy(a + l0_src.in * l0_src.out, a + src.NumParams(), b + l0_dst.in * l0_dst.out);
+}
+
+}  // namespace
+
 ActorCritic WidenPrivileged(const ActorCritic& from, int privileged_dim) {
   const int P0 = from.config.privileged_dim, O = from.config.obs_dim;
   if (privileged_dim < P0) {
@@ -112,20 +128,12 @@ ActorCritic WidenPrivileged(const ActorCritic& from, int privileged_dim) {
   ActorCriticConfig config = from.config;
   config.privileged_dim = privileged_dim;
   ActorCritic to = MakeActorCritic(config, 0);
-  // Copies MLP `src` into `dst`, whose first layer has the same outputs and `in_copied` of its
-  // inputs in common (the leading rows of W, which is in x out, row major); the other rows are 0.
-  const auto copy_mlp = [](const nn::MlpShape& src, const float* a, const nn::MlpShape& dst,
-                           float* b, int in_copied) {
-    const nn::DenseShape l0_src = src.Layer(0), l0_dst = dst.Layer(0);
-    nn::MatrixMap W(b, l0_dst.in, l0_dst.out);
-    W.setZero();
-    W.topRows(in_copied) = nn::ConstMatrixMap(a, l0_src.in, l0_src.out).topRows(in_copied);
-    std::copy(a + l0_src.in * l0_src.out, a + src.NumParams(), b + l0_dst.in * l0_dst.out);
-  };
-  copy_mlp(from.encoder, from.encoder_theta(), to.encoder, to.theta.data() + to.encoder_offset, P0);
+  CopyMlpWidenedInput(from.encoder, from.encoder_theta(), to.encoder,
+                      to.theta.data() + to.encoder_offset, P0);
   to.theta.segment(to.actor_offset, to.actor.NumParams()) =
       from.theta.segment(from.actor_offset, from.actor.NumParams());
-  copy_mlp(from.critic, from.critic_theta(), to.critic, to.theta.data() + to.critic_offset, O + P0);
+  CopyMlpWidenedInput(from.critic, from.critic_theta(), to.critic,
+                      to.theta.data() + to.critic_offset, O + P0);
   to.theta.segment(to.log_std_offset, config.action_dim) = from.log_std();
   to.obs_normalizer = from.obs_normalizer;
   to.privileged_normalizer.Reset(privileged_dim);
@@ -160,15 +168,8 @@ ActorCritic WidenLatent(const ActorCritic& from, int latent_dim) {
     std::copy(src + l_src.in * l_src.out, src + l_src.NumParams(), dst + l_dst.in * l_dst.out);
   }
   // Actor: its first layer reads [o | latent]; the rows of the new latent values are zero.
-  {
-    const float* a = from.actor_theta();
-    float* b = to.theta.data() + to.actor_offset;
-    const nn::DenseShape l0_src = from.actor.Layer(0), l0_dst = to.actor.Layer(0);
-    nn::MatrixMap W(b, l0_dst.in, l0_dst.out);
-    W.setZero();
-    W.topRows(O + Z0) = nn::ConstMatrixMap(a, l0_src.in, l0_src.out);
-    std::copy(a + l0_src.in * l0_src.out, a + from.actor.NumParams(), b + l0_dst.in * l0_dst.out);
-  }
+  CopyMlpWidenedInput(from.actor, from.actor_theta(), to.actor, to.theta.data() + to.actor_offset,
+                      O + Z0);
   to.theta.segment(to.critic_offset, to.critic.NumParams()) =
       from.theta.segment(from.critic_offset, from.critic.NumParams());
   to.theta.segment(to.log_std_offset, config.action_dim) = from.log_std();
