@@ -45,9 +45,11 @@ struct Options {
   int contact_iterations = 500;       // Gauss-Seidel sweeps of the contact solver (max)
   double contact_tolerance = 1e-6;    // stop when no impulse changes by more than this (N s);
                                       // weight x dt is 2.6 N s at dt 5 ms
-  double contact_margin = 0.02;       // detect contacts up to this gap (m); a gap only limits
-                                      // the approach speed to gap / dt, so falls up to
-                                      // margin / dt = 4 m/s at dt 5 ms cannot tunnel or sink
+  double contact_margin = 0.005;      // detect contacts up to this gap (m) plus the distance
+                                      // the shape can travel in the step (ShapeMargin,
+                                      // FootMargin); a step whose impulses move a shape beyond
+                                      // its margin detects again (engine/step.cc), so this is
+                                      // slack, not a speed limit: larger only adds gap contacts
   double penetration_slop = 5e-4;     // penetration left uncorrected (m)
   double penetration_recovery = 0.2;  // fraction of the excess penetration removed per step
 };

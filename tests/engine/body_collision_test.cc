@@ -115,7 +115,10 @@ TEST(BodyCollisionTest, CapsuleOnLevelGroundGetsTheScansContacts) {
   for (int k = 0; k < 500; ++k) {
     const double radius = 0.015 + 0.03 * (0.5 + 0.5 * u(rng));
     const double half_length = 0.05 + 0.1 * (0.5 + 0.5 * u(rng));
-    const Model model = ModelWith({Capsule(radius, half_length, Transform::Identity())});
+    Model model = ModelWith({Capsule(radius, half_length, Transform::Identity())});
+    // The poses below span +-2.5 cm about touching: a 2 cm margin gives both ends contacts often
+    // enough for the counts at the end to mean something, whatever the default margin.
+    model.options.contact_margin = 0.02;
     const Mat3 R = AxisAngle(Vec3(u(rng), u(rng), u(rng)).normalized(), 3.2 * u(rng));
     const double lowest = half_length * std::abs(R(2, 2)) + radius;  // of the axis's lower end
     const Vec3 p(0.5 * u(rng), 0.5 * u(rng), lowest + 0.025 * u(rng));
