@@ -2,6 +2,7 @@
 
 #include <Eigen/LU>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -128,6 +129,24 @@ Vec3 SlidingImpulse(double lambda_n, double mu, const Eigen::Vector2d& u) {
 
 Eigen::Vector2d UnitAt(double theta) { return {std::cos(theta), std::sin(theta)}; }
 
+// SolveSliding's grids over the circle: kSlipGrid + 1 angles theta_k = -pi + 2 pi k / kSlipGrid
+// (k = 0 .. kSlipGrid, both ends at -pi = pi), the coarse grid every kSlipGridStride-th of them
+// (the same angles to the bit: the two grids' steps differ by a power of two). The unit vectors
+// are computed once, so the grids cost no trigonometry. (With sincos per grid point and a
+// 60-step bisection, this fallback took 5-7 % of a step under the rough bench's random targets:
+// some 0.2 grid searches per step, a fifth of them on the fine grid.)
+constexpr int kSlipGrid = 512;
+constexpr int kSlipGridStride = 16;  // the coarse grid: 32 angles
+double SlipGridAngle(int k) { return -std::numbers::pi + 2.0 * std::numbers::pi * k / kSlipGrid; }
+const std::array<Eigen::Vector2d, kSlipGrid + 1>& SlipGrid() {
+  static const std::array<Eigen::Vector2d, kSlipGrid + 1> grid = [] {
+    std::array<Eigen::Vector2d, kSlipGrid + 1> g;
+    for (int k = 0; k <= kSlipGrid; ++k) g[k] = UnitAt(SlipGridAngle(k));
+    return g;
+  }();
+  return grid;
+}
+
 // Newton's method on the misalignment from the unit slip direction *u, turning it by atan(step)
 // per iteration (no trigonometry). It stops after the first step below kSlideAcceptStep and does
 // not evaluate again to confirm it: Newton converges quadratically, so *u is then within about
@@ -152,11 +171,47 @@ bool NewtonSlide(const SlideProblem& problem, Eigen::Vector2d* u, SlideEval* e) 
   return false;
 }
 
+// A sign change of the misalignment f (an invalid direction counting as f <= 0) in the slip
+// angle bracket [lo, hi], where f(lo) = f_lo and f(hi) = f_hi are valid and of opposite signs
+// (f > 0 at exactly one end): Illinois regula falsi, the best end returned once the bracket is
+// narrower than kAngleTolerance (about 7 evaluations; bisection to rounding took 60). An invalid
+// trial point (the cone edge would pull, g <= 0 or lambda_n < 0) switches it to bisection, which
+// converges to the sign change as before.
+double BracketedSlipRoot(const SlideProblem& problem, double lo, double f_lo, double hi,
+                         double f_hi) {
+  constexpr double kAngleTolerance = 1e-13;  // rad
+  const bool lo_positive = f_lo > 0.0;
+  bool secant = true;
+  int side = 0;  // which end the last iteration moved: -1 lo, +1 hi
+  for (int it = 0; it < 100 && hi - lo > kAngleTolerance; ++it) {
+    const double w = hi - lo;
+    double x = 0.5 * (lo + hi);
+    if (secant) x = std::clamp(lo - f_lo * w / (f_hi - f_lo), lo + 1e-3 * w, hi - 1e-3 * w);
+    const SlideEval ev = problem.Evaluate(UnitAt(x));
+    if (!ev.valid) secant = false;
+    const bool positive = ev.valid && ev.f > 0.0;
+    if (ev.valid && ev.f == 0.0) return x;
+    if (positive == lo_positive) {
+      lo = x;
+      f_lo = ev.f;
+      if (side == -1) f_hi *= 0.5;
+      side = -1;
+    } else {
+      hi = x;
+      f_hi = ev.f;
+      if (side == +1) f_lo *= 0.5;
+      side = +1;
+    }
+  }
+  if (!secant) return 0.5 * (lo + hi);
+  return std::abs(f_lo) <= std::abs(f_hi) ? lo : hi;
+}
+
 // The sliding impulse *lambda of one contact (on its cone's edge, the friction against the
 // slip) with Delassus block G given c0, its velocity without its own impulse, and ln0 =
 // (target - c0_n) / G_nn, the push without friction. Newton from the last sweep's slip direction
 // (was_sliding), then from the slip of a frictionless push and from its opposite; if none
-// settles on a consistent root, a bracketed bisection over the circle.
+// settles on a consistent root, a grid over the circle and a bracketed root (BracketedSlipRoot).
 // Returns false, leaving the block's slip warm start as it was, if no consistent slip exists
 // (degenerate G).
 bool SolveSliding(const Mat3& G, const Vec3& c0, double ln0, bool was_sliding, ConstraintBlock* blk,
@@ -183,28 +238,17 @@ bool SolveSliding(const Mat3& G, const Vec3& c0, double ln0, bool was_sliding, C
   }
   // A coarse grid first; a finer one if it brackets no consistent root (two roots close
   // together, e.g. a fast slide with strong normal-tangent coupling, give no sign change).
-  for (const int grid : {32, 512}) {
-    double prev_theta = -std::numbers::pi;
-    SlideEval prev = problem.Evaluate(UnitAt(prev_theta));
-    for (int k = 1; k <= grid; ++k) {
-      const double th = -std::numbers::pi + 2.0 * std::numbers::pi * k / grid;
-      const SlideEval cur = problem.Evaluate(UnitAt(th));
+  const std::array<Eigen::Vector2d, kSlipGrid + 1>& grid = SlipGrid();
+  for (const int stride : {kSlipGridStride, 1}) {
+    SlideEval prev = problem.Evaluate(grid[0]);
+    for (int k = stride; k <= kSlipGrid; k += stride) {
+      const SlideEval cur = problem.Evaluate(grid[k]);
       if (cur.valid && prev.valid && (cur.f > 0.0) != (prev.f > 0.0)) {
-        double lo = prev_theta, hi = th;
-        const bool lo_positive = prev.f > 0.0;
-        for (int it = 0; it < 60; ++it) {
-          const double mid = 0.5 * (lo + hi);
-          if ((problem.Evaluate(UnitAt(mid)).f > 0.0) == lo_positive) {
-            lo = mid;
-          } else {
-            hi = mid;
-          }
-        }
-        const Eigen::Vector2d root = UnitAt(0.5 * (lo + hi));
+        const Eigen::Vector2d root = UnitAt(
+            BracketedSlipRoot(problem, SlipGridAngle(k - stride), prev.f, SlipGridAngle(k), cur.f));
         e = problem.Evaluate(root);
         if (e.valid && e.along >= 0.0) return accept(root, e);
       }
-      prev_theta = th;
       prev = cur;
     }
   }
