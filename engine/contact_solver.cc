@@ -39,13 +39,17 @@ void FinishBlock(const ArrowFactor& factor, const VecV& v_free, ConstraintBlock*
   }
   // W = L^-1 Y^T by forward substitution (fixed size; Eigen's triangular solve dispatches to its
   // general blocked kernel here). The lower triangle of matrixLLT() is L.
+  // Built transposed in a local (its columns, W's rows, are contiguous) and stored once: writing
+  // W's strided rows and reading them back stalled on store forwarding (3 % of the flat bench).
   const Mat6& L = factor.schur.matrixLLT();
+  Mat36 Wt;
   for (int r = 0; r < 6; ++r) {
-    Eigen::Matrix<double, 1, 3> row = Y.col(r).transpose();
-    for (int k = 0; k < r; ++k) row -= L(r, k) * blk->W.row(k);
-    blk->W.row(r) = row * factor.schur_inv_diag[r];
+    Vec3 row = Y.col(r);
+    for (int k = 0; k < r; ++k) row -= L(r, k) * Wt.col(k);
+    Wt.col(r) = row * factor.schur_inv_diag[r];
   }
-  blk->G.noalias() = blk->W.transpose() * blk->W;
+  blk->W = Wt.transpose();
+  blk->G.noalias() = Wt * Wt.transpose();
   if (blk->leg >= 0) blk->G.noalias() += blk->K * blk->Jl.transpose();
   if (blk->rows == 3) blk->G_inv = blk->G.inverse();
   blk->sliding = false;
