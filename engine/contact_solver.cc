@@ -876,8 +876,26 @@ Mat3 CrossDelassus(const ConstraintBlock& a, const ConstraintBlock& b) {
 // Sweeps of plain Gauss-Seidel before a step that has not converged forms its leg groups: nearly
 // every step converges well before (bench: 4-8 sweeps), and the group solve costs several times a
 // contact's, so only the steps that need it pay for it. (With model.options.contact_iterations at
-// or below this, no step forms them.)
+// or below kLegGroupTrendSweeps, no step forms them.)
 constexpr int kLegGroupSweeps = 50;
+// A step forms them earlier, after at least kLegGroupTrendSweeps sweeps, when its residual's
+// trend over the last kLegGroupTrendSpan sweeps says plain sweeps would not converge by
+// kLegGroupSweeps: those are the steps that cycle on a leg's foot and shank contacts (a rank-5
+// pair on one body, ConstraintBlock). Under the bench's random targets, the steps that went on
+// to 50 sweeps had lost a median 24 % (rough) and 36 % (flat) of their residual over sweeps 8-12,
+// the ones converging within 13-49 sweeps 87 % and 94 %; waiting for sweep 50 cost the former
+// 23 % (rough) and 10 % (flat) of all sweeps.
+constexpr int kLegGroupTrendSweeps = 12;
+constexpr int kLegGroupTrendSpan = 4;
+
+// Whether a residual falling from `before` to `now` over kLegGroupTrendSpan sweeps, at the same
+// rate, stays above `tolerance` until sweep kLegGroupSweeps (`done` sweeps so far).
+bool TrendMissesTolerance(double before, double now, double tolerance, int done) {
+  if (!(now < before)) return true;  // not falling
+  const double sweeps_needed =
+      kLegGroupTrendSpan * std::log(tolerance / now) / std::log(now / before);
+  return done + sweeps_needed > kLegGroupSweeps;
+}
 
 // Dissolves every leg group: each block is solved alone or with its foot's secondaries.
 void ClearLegGroups(ContactSolverWorkspace* ws) {
@@ -1095,8 +1113,22 @@ VecV SolveConstraints(const Model& model, Data* data) {
   ws.iterations = 0;
   ws.residual = 0.0;
   if (ws.num_blocks == 0) return VecV::Zero();
+  // The residuals of the last kLegGroupTrendSpan sweeps, sweep k's at k % kLegGroupTrendSpan.
+  std::array<double, kLegGroupTrendSpan> recent{};
+  bool grouped = false;
   for (int sweep = 0; sweep < model.options.contact_iterations; ++sweep) {
-    if (sweep == kLegGroupSweeps) GroupLegContacts(data);  // not converged: see LegGroup
+    if (sweep > 0) {
+      // Not converged after `sweep` sweeps: leg groups now? (LegGroup, kLegGroupTrendSweeps.)
+      double& slot = recent[(sweep - 1) % kLegGroupTrendSpan];  // sweep - 1 - span's, then ours
+      if (!grouped &&
+          (sweep == kLegGroupSweeps ||
+           (sweep >= kLegGroupTrendSweeps &&
+            TrendMissesTolerance(slot, ws.residual, model.options.contact_tolerance, sweep)))) {
+        GroupLegContacts(data);
+        grouped = true;
+      }
+      slot = ws.residual;
+    }
     double largest = 0.0;
     for (int i = 0; i < ws.num_blocks; ++i) {
       ConstraintBlock& blk = ws.blocks[i];

@@ -374,6 +374,9 @@ TEST(ContactTest, FootUnderACyclingShankContactStaysSupported) {
       std::printf("step %d: %d sweeps, residual %.3g N s, deepest %.4f m\n", step,
                   d.solver.iterations, d.solver.residual, MaxPenetration(d));
       EXPECT_LT(MaxPenetration(d), 2e-3) << "step " << step;
+      // The cycling leg is grouped once its residual's trend says plain sweeps would not
+      // converge by sweep 50 (kLegGroupSweeps), not at sweep 50: 15-16 sweeps here, 53 before.
+      EXPECT_LT(d.solver.iterations, 30) << "step " << step;
       if (d.solver.residual <= model.options.contact_tolerance) ++converged;
     }
     EXPECT_EQ(scope.Count(), 0);
