@@ -71,9 +71,10 @@ struct ContactSet {
 /// raises that internal push sweep after sweep until a cone gives way, and cycles. Such a leg is
 /// one leg group (LegGroup): the foot's block, its secondaries and up to kMaxLegGroupCones - 1
 /// body contacts of the leg, solved exactly together by enumerating the cones' modes. The group
-/// solve costs several contact solves, so a step forms its leg groups only when plain sweeps have
-/// not converged after kLegGroupSweeps (engine/contact_solver.cc): nearly every step converges
-/// in a few sweeps without them.
+/// solve costs several contact solves, so a step forms its leg groups only when plain sweeps are
+/// not converging: from kLegGroupTrendSweeps on, when their residual's trend would miss the
+/// tolerance by kLegGroupSweeps, and at kLegGroupSweeps in any case (engine/contact_solver.cc).
+/// Nearly every step converges in a few sweeps without them.
 struct ConstraintBlock {
   int rows = 3;         // 3 for a contact, 1 for a secondary contact or a joint limit
   int leg = -1;         // leg whose joints the rows touch; -1 if they touch only the base
