@@ -493,12 +493,14 @@ void CollideBox(const CollisionShape& box, int shape_index, const Transform& X_W
 // with d the signed distance of NearestTerrainPoint and, from its outward normal n, the exact
 // derivative g'(t) = n . (b - a) (the gradient of a signed distance is the unit normal of the
 // nearest point).
+// No default member initialisers: the buffers of them in MinimumScan and CollideCapsule are only
+// read where written (see CellSurface in engine/foot_collision.cc for what filling them cost).
 struct CapsuleSample {
-  double t = 0.0;
-  double g = 0.0;   // gap (m), < 0 overlapping
-  double dg = 0.0;  // dg/dt (m)
-  Vec3 n_W = Vec3::UnitZ();
-  Vec3 q_W = Vec3::Zero();  // the nearest terrain point (m)
+  double t;
+  double g;   // gap (m), < 0 overlapping
+  double dg;  // dg/dt (m)
+  Vec3 n_W;
+  Vec3 q_W;  // the nearest terrain point (m)
 };
 
 struct CapsuleSegment {
@@ -633,11 +635,14 @@ bool MayHideMinimum(const CapsuleSample& lo, const CapsuleSample& hi, double len
 // of the same valley) and is refined there. Intervals that may hide a minimum (MayHideMinimum)
 // are bisected, up to kMaxSplits times.
 struct MinimumScan {
+  MinimumScan(const CapsuleSegment& segment, double segment_length, double detection_margin)
+      : seg(segment), length(segment_length), margin(detection_margin) {}
+
   const CapsuleSegment& seg;
   double length;  // of the segment (m)
   double margin;  // m
   bool descending = false;
-  CapsuleSample last_descending;
+  CapsuleSample last_descending;                        // valid while descending
   std::array<CapsuleSample, kMaxCapsuleMinima> minima;  // refined, the deepest kept
   int num_minima = 0;
 
@@ -835,7 +840,7 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
   // contact and is not sampled (most of an upright shank). Then the minima and the ends (if
   // sampled) become contact candidates.
   if (!X_WS.p.allFinite() || !axis.allFinite()) return;
-  MinimumScan scan{seg, length, margin, false, CapsuleSample{}, {}, 0};
+  MinimumScan scan(seg, length, margin);
   // Line contacts' far ends between consecutive samples s0, s1 (FaceBoundary): where one lies on
   // a planar face within the margin, nearly parallel to it, and the other's nearest feature is
   // different.

@@ -42,8 +42,9 @@ void MassMatrix(const Model& model, Data* data) {
   const Inertia base_composite{I_base.mass + lanes::Sum(hips.mass), I_base.h + lanes::Sum(hips.h),
                                I_base.I_o + lanes::Sum(hips.I_o)};
 
+  // Every entry but those coupling two different legs is written below; those are zero from
+  // Data's construction on and never written (zeroing all of M was a 2.6 KB memset per step).
   MatV& M = data->M;
-  M.setZero();
   M.topLeftCorner<6, 6>() = base_composite.Matrix();
   for (int k = 0; k < kJointsPerLeg; ++k) {
     // F = I^c_b S_b = (-h x a, I_o a), then carried towards the root: M(i, j) = S_i^T F for each

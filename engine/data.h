@@ -62,7 +62,8 @@ struct alignas(64) Data {
   std::array<Mat3, kNumLegs> J_foot_leg;                          // W-expressed
 
   // ---- dynamics ----------------------------------------------------------------------------
-  MatV M;              // joint-space mass matrix (kNv x kNv), both triangles (MassMatrix)
+  MatV M;              // joint-space mass matrix (kNv x kNv), both triangles (MassMatrix;
+                       // its leg-leg blocks stay the constructor's zeros)
   VecV bias;           // C(q, v) v + g(q): RNEA with zero acceleration (BiasForces)
   VecV tau;            // generalised force applied in the last step (actuation + passive)
   VecV vdot;           // generalised acceleration of the last step

@@ -50,9 +50,13 @@ constexpr double kDuplicateNormalCos = 0.9659258262890683;  // cos 15 deg
 // Corner heights [m] of the surface of cell (i, j), for any (i, j): cells outside the grid are
 // the border continued by clamping exactly as Height() continues it (smooth: vertex indices
 // clamped; blocky: the top of the clamped cell). All four are equal for a blocky cell.
+// No default member initialisers (SurfaceOf sets every field), so that the buffers holding them
+// (FeatureSink's candidates, 3 KB, and VisitFeatures' row cache) are not filled on every query.
+// With the capsule scan's buffers and MassMatrix's zeroing (engine/crba.cc) that was 3 % of a
+// rough step and 1 % of a flat one (a fixed-work single-robot run, pinned, median of 7 pairs).
 struct CellSurface {
-  bool flat = true;  // constant height (a blocky top or a level smooth cell)
-  double z00 = 0.0, z10 = 0.0, z01 = 0.0, z11 = 0.0;
+  bool flat;  // constant height (a blocky top or a level smooth cell)
+  double z00, z10, z01, z11;
 };
 
 inline CellSurface SurfaceOf(const Heightfield& terrain, int i, int j) {
@@ -64,6 +68,7 @@ inline CellSurface SurfaceOf(const Heightfield& terrain, int i, int j) {
     s.z00 = z[0];
     if (terrain.cell_modes()[k - j] == Interpolation::kBlocky) {
       s.z10 = s.z01 = s.z11 = s.z00;
+      s.flat = true;
       return s;
     }
     s.z10 = z[1];
@@ -72,6 +77,7 @@ inline CellSurface SurfaceOf(const Heightfield& terrain, int i, int j) {
   } else if (terrain.CellMode(i, j) == Interpolation::kBlocky) {
     s.z00 = s.z10 = s.z01 = s.z11 =
         terrain.VertexHeight(std::clamp(i, 0, nx - 2), std::clamp(j, 0, terrain.ny() - 2));
+    s.flat = true;
     return s;
   } else {
     s.z00 = terrain.VertexHeight(i, j);
@@ -387,12 +393,13 @@ Window WindowAround(const Heightfield& terrain, const Vec3& p_W, double radius) 
 
 // One surface feature (file comment): the top of cell (i, j), or the wall on its low-x edge
 // (plane x = i h, along y over the cell) or on its low-y edge (plane y = j h, along x).
+// No default member initialisers (as CellSurface): VisitFeatures value-initialises its one.
 struct Feature {
   enum class Kind { kTop, kWallX, kWallY };
-  Kind kind = Kind::kTop;
-  int i = 0, j = 0;
-  CellSurface top;                                    // kTop
-  double la0 = 0.0, la1 = 0.0, lb0 = 0.0, lb1 = 0.0;  // walls: the two edge height lines
+  Kind kind;
+  int i, j;
+  CellSurface top;            // kTop
+  double la0, la1, lb0, lb1;  // walls: the two edge height lines
 };
 
 // Calls sink->Top(feature, q) for the top of every cell of the window and sink->Wall(feature,
@@ -404,7 +411,7 @@ void VisitFeatures(const Heightfield& terrain, const Window& w, Sink* sink) {
   const double h = w.h;
   const bool cache_rows = w.i1 - w.i0 < kRowCache;
   std::array<CellSurface, kRowCache> row_below;
-  Feature f;
+  Feature f{};
   for (int j = w.j0; j <= w.j1; ++j) {
     CellSurface left;
     for (int i = w.i0; i <= w.i1; ++i) {
@@ -499,10 +506,11 @@ bool OnFeature(const Feature& f, double h, const Vec3& p) {
 // NearestTerrainFeatures' sink: the nearest point of every feature within the radius (the
 // farthest dropped when more than kMaxFeatureCandidates are found).
 struct FeatureSink {
+  // No default member initialisers: only the first `count` are read, each written by Keep.
   struct Candidate {
     Feature feature;
-    double dist2 = 0.0;
-    Vec3 delta = Vec3::Zero();  // query minus the feature's nearest point (m)
+    double dist2;
+    Vec3 delta;  // query minus the feature's nearest point (m)
   };
   double h;
   double radius2;
@@ -611,7 +619,10 @@ int NearestTerrainFeatures(const Heightfield& terrain, const Vec3& p_W, double m
     (*out)[0] = {d, Vec3(p_W.x(), p_W.y(), z_level), Vec3::UnitZ()};
     return 1;
   }
-  FeatureSink sink{w.h, max_distance * max_distance, {}, 0};
+  FeatureSink sink;  // its candidates are not filled (Candidate)
+  sink.h = w.h;
+  sink.radius2 = max_distance * max_distance;
+  sink.count = 0;
   VisitFeatures(terrain, w, &sink);
   auto& cands = sink.candidates;
   // Nearest first (insertion sort: a handful of candidates; stable, so ties keep the visiting
