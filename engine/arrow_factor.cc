@@ -60,28 +60,38 @@ bool FactorMassMatrix(const MatV& M, const VecJ& joint_diag, ArrowFactor* factor
 
 VecV SolveMassMatrix(const ArrowFactor& factor, const VecV& r) {
   Vec6 rb = r.head<6>();
+  std::array<Vec3, kNumLegs> r_legs;
   for (int l = 0; l < kNumLegs; ++l) {
-    rb.noalias() -= factor.B_D_inv[l] * r.segment<3>(6 + kJointsPerLeg * l);
+    r_legs[l] = r.segment<3>(6 + kJointsPerLeg * l);
+    rb.noalias() -= factor.B_D_inv[l] * r_legs[l];
   }
-  // x_b = S^-1 rb = L^-T L^-1 rb, with the reciprocal diagonal (Eigen's LLT solve divides; this
-  // is on every step's path several times).
+  // z = L^-1 rb by forward substitution, with the reciprocal diagonal (Eigen's LLT solve divides;
+  // this is on every step's path several times).
   const Mat6& L = factor.schur.matrixLLT();  // L in its lower triangle
   const Vec6& inv = factor.schur_inv_diag;
-  VecV x;
   for (int i = 0; i < 6; ++i) {
     double y = rb[i];
     for (int k = 0; k < i; ++k) y -= L(i, k) * rb[k];
     rb[i] = y * inv[i];
   }
+  return SolveMassMatrixFromForward(factor, rb, r_legs);
+}
+
+VecV SolveMassMatrixFromForward(const ArrowFactor& factor, const Vec6& z,
+                                const std::array<Vec3, kNumLegs>& r_legs) {
+  // x_b = S^-1 rb = L^-T z by back substitution.
+  const Mat6& L = factor.schur.matrixLLT();
+  const Vec6& inv = factor.schur_inv_diag;
+  VecV x;
   for (int i = 5; i >= 0; --i) {
-    double y = rb[i];
+    double y = z[i];
     for (int k = i + 1; k < 6; ++k) y -= L(k, i) * x[k];
     x[i] = y * inv[i];
   }
   for (int l = 0; l < kNumLegs; ++l) {
     const int o = 6 + kJointsPerLeg * l;
     // x_l = D_l^-1 r_l - (B_l D_l^-1)^T x_b, since D_l is symmetric.
-    x.segment<3>(o).noalias() = factor.D_inv[l] * r.segment<3>(o);
+    x.segment<3>(o).noalias() = factor.D_inv[l] * r_legs[l];
     x.segment<3>(o).noalias() -= factor.B_D_inv[l].transpose() * x.head<6>();
   }
   return x;

@@ -17,6 +17,13 @@ bool FactorMassMatrix(const MatV& M, const VecJ& joint_diag, ArrowFactor* factor
 /// x = H^-1 r with the factorisation of FactorMassMatrix (kNv x 1).
 VecV SolveMassMatrix(const ArrowFactor& factor, const VecV& r);
 
+/// The second half of SolveMassMatrix: x = H^-1 r from z = L^-1 (r_b - sum_l B_l D_l^-1 r_l),
+/// S = L L^T, and the legs' parts r_l of r. The contact solver accumulates exactly these for
+/// r = J^T lambda (z = sum_i W_i lambda_i, r_l = sum_i Jl_i^T lambda_i, engine/contact.h), so it
+/// gets the velocity change H^-1 J^T lambda without forming J^T lambda and solving again.
+VecV SolveMassMatrixFromForward(const ArrowFactor& factor, const Vec6& z,
+                                const std::array<Vec3, kNumLegs>& r_legs);
+
 /// X = H^-1 R column by column, for a kNv x n block R (used for Delassus matrices).
 template <int N>
 Eigen::Matrix<double, kNv, N> SolveMassMatrix(const ArrowFactor& factor,

@@ -806,18 +806,6 @@ void Accumulate(const ConstraintBlock& blk, const Vec3& delta, ContactSolverWork
   if (blk.leg >= 0) ws->y[blk.leg].noalias() += blk.Jl.transpose() * delta;
 }
 
-// Generalised impulse J^T lambda of the given per-block impulses.
-VecV GeneralisedImpulse(const ContactSolverWorkspace& ws,
-                        const std::array<Vec3, kMaxConstraints>& lambda) {
-  VecV out = VecV::Zero();
-  for (int i = 0; i < ws.num_blocks; ++i) {
-    const ConstraintBlock& blk = ws.blocks[i];
-    out.head<6>().noalias() += blk.Jb.transpose() * lambda[i];
-    if (blk.leg >= 0) out.segment<3>(6 + 3 * blk.leg).noalias() += blk.Jl.transpose() * lambda[i];
-  }
-  return out;
-}
-
 // Turns the contact blocks of each foot after its first (the nearest point, CollideFeet adds
 // them nearest first) into that primary's secondaries: normal row only, and the Delassus terms
 // between the group's rows.
@@ -1210,9 +1198,9 @@ VecV SolveConstraints(const Model& model, Data* data) {
     ws.residual = largest;
     if (largest <= model.options.contact_tolerance) break;
   }
-  std::array<Vec3, kMaxConstraints> lambda;
-  for (int i = 0; i < ws.num_blocks; ++i) lambda[i] = ws.blocks[i].lambda;
-  return GeneralisedImpulse(ws, lambda);
+  // The sums the sweeps kept, w = sum_i W_i lambda_i and y_l = sum Jl_i^T lambda_i, are the
+  // forward half of H^-1 J^T lambda (arrow_factor.h).
+  return SolveMassMatrixFromForward(data->factor, ws.w, ws.y);
 }
 
 VecV PositionCorrection(const Model& model, const Data& data) {
@@ -1292,7 +1280,7 @@ VecV PositionCorrection(const Model& model, const Data& data) {
     }
     if (largest <= model.options.contact_tolerance) break;
   }
-  return GeneralisedImpulse(ws, lambda);
+  return SolveMassMatrixFromForward(data.factor, w, y);
 }
 
 void StoreContactResults(const Model& model, Data* data) {

@@ -29,13 +29,14 @@ void BuildConstraints(const Model& model, const VecV& v_free, Data* data);
 /// a foot with the contacts of its own leg's thigh and shank (a leg group), by enumerating the
 /// cones' modes (off, sticking, sliding), once the plain sweeps have failed to converge for a
 /// while (a foot and its shank on one rigid body can make them cycle; engine/contact.h).
-/// Returns the generalised impulse J^T lambda (kNv x 1).
+/// Returns the velocity change the impulses make, H^-1 J^T lambda (kNv x 1), with H factored in
+/// data->factor.
 VecV SolveConstraints(const Model& model, Data* data);
 
 /// Generalised pseudo-impulse that pushes penetrating contacts out by penetration_recovery of
 /// their depth beyond penetration_slop (normal rows only, split from the velocities so that no
-/// kinetic energy is added; a foot's normal rows solved together exactly). Returns J_n^T lambda_p
-/// (kNv x 1), zero when nothing penetrates.
+/// kinetic energy is added; a foot's normal rows solved together exactly). Returns the
+/// pseudo-velocity H^-1 J_n^T lambda_p (kNv x 1), zero when nothing penetrates.
 VecV PositionCorrection(const Model& model, const Data& data);
 
 /// Records this step's contacts and impulses for the next step's warm start, and the contact

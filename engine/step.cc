@@ -124,7 +124,7 @@ void StepImpl(const Model& model, const terrains::Heightfield* terrain, Data* da
       BuildConstraints(model, v_free, data);
       v_next = v_free;
       if (data->solver.num_blocks > 0) {
-        v_next += SolveMassMatrix(data->factor, SolveConstraints(model, data));
+        v_next += SolveConstraints(model, data);
       }
       a_joint = (v_next.tail<kNumJoints>() - data->v.tail<kNumJoints>()) / dt;
       const VecJ tau = motor.At(a_joint);
@@ -164,8 +164,7 @@ void StepImpl(const Model& model, const terrains::Heightfield* terrain, Data* da
   // Penetration beyond the slop is removed through the positions only (split impulse).
   VecV v_pos = data->v;
   if (data->contacts.count > 0) {
-    const VecV pseudo = PositionCorrection(model, *data);
-    if (pseudo.squaredNorm() > 0.0) v_pos += SolveMassMatrix(data->factor, pseudo);
+    v_pos += PositionCorrection(model, *data);
   }
   StoreContactResults(model, data);
   IntegratePositions(model, v_pos, data);

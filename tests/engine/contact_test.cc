@@ -475,6 +475,57 @@ TEST(ContactTest, FootContactGroupsSatisfyTheContactConditions) {
   EXPECT_LT(unconverged, steps / 100);
 }
 
+// SolveConstraints returns the velocity change from the sums its sweeps accumulate
+// (SolveMassMatrixFromForward): it must equal H^-1 J^T lambda formed from the blocks' own rows
+// and impulses, on the contact sets of rough and stair terrain (foot groups and joint limits
+// included).
+TEST(ContactTest, SolverVelocityChangeIsTheSolveOfItsImpulses) {
+  const Model model = robots::AnymalC();
+  int checked = 0;
+  double worst = 0.0;
+  for (terrains::TerrainType type :
+       {terrains::TerrainType::kRough, terrains::TerrainType::kStairsUp}) {
+    terrains::GeneratorParams params;
+    params.difficulty = 1.0;
+    params.seed = 3;
+    const terrains::Heightfield terrain = terrains::Generate(type, params);
+    std::mt19937_64 rng(5);
+    for (int robot = 0; robot < 4; ++robot) {
+      Data d = StandingRobot(model, terrain, 0.4 * robot - 0.6, 0.0);
+      for (int i = 0; i < 400; ++i) {
+        if (i % 4 == 0) {
+          for (int j = 0; j < kNumJoints; ++j) {
+            d.q_target[j] =
+                model.q_stand[j] + std::uniform_real_distribution<double>(-0.5, 0.5)(rng);
+          }
+        }
+        Step(model, terrain, &d);
+        if (i % 5 != 0 || d.contacts.count == 0) continue;
+        // The last step's kinematics, factorisation and contacts, solved again for a free
+        // velocity that gravity and the bias forces (no motors) pull into the terrain, so that
+        // the impulses are of a step's size.
+        const VecV v_free = d.v - model.options.dt * SolveMassMatrix(d.factor, d.bias);
+        BuildConstraints(model, v_free, &d);
+        const VecV dv = SolveConstraints(model, &d);
+        VecV impulse = VecV::Zero();
+        for (int b = 0; b < d.solver.num_blocks; ++b) {
+          const ConstraintBlock& blk = d.solver.blocks[b];
+          impulse.head<6>() += blk.Jb.transpose() * blk.lambda;
+          if (blk.leg >= 0) impulse.segment<3>(6 + 3 * blk.leg) += blk.Jl.transpose() * blk.lambda;
+        }
+        const VecV expected = SolveMassMatrix(d.factor, impulse);
+        const double error = (dv - expected).norm() / std::max(expected.norm(), 1e-12);
+        worst = std::max(worst, error);
+        ++checked;
+        ASSERT_LT(error, 1e-10) << terrains::TerrainTypeName(type) << " robot " << robot << " step "
+                                << i << ": " << dv.transpose() << " vs " << expected.transpose();
+      }
+    }
+  }
+  std::printf("%d solves checked, largest relative difference %.2e\n", checked, worst);
+  EXPECT_GT(checked, 500);
+}
+
 // Check 6: determinism. The same run twice gives identical bits, and many robots stepped on 1 and
 // on 2 threads give identical bits.
 std::vector<VecQ> RunRobots(const Model& model, const terrains::Heightfield& terrain, int robots,
@@ -632,7 +683,7 @@ TEST(ContactTest, PositionCorrectionPushesAFootOutOfOneWallOfASlot) {
   BuildConstraints(model, d.v, &d);
   ASSERT_EQ(d.solver.blocks[0].num_secondaries, 1);
   SolveConstraints(model, &d);
-  const VecV v_pos = SolveMassMatrix(d.factor, PositionCorrection(model, d));
+  const VecV v_pos = PositionCorrection(model, d);
   Eigen::Matrix<double, 3, 6> Jb;
   Mat3 Jl;
   PointJacobian(model, d, shank, c, &Jb, &Jl);
