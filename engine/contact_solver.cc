@@ -268,9 +268,14 @@ Vec3 SolveContact(const Mat3& G, const Mat3& G_inv, const Vec3& c0, ConstraintBl
   const bool was_sliding = blk->sliding;
   blk->sliding = false;
   if (c0.x() >= target) return Vec3::Zero();  // separates (or closes no faster than allowed)
-  // Sticking: c = (target, 0, 0).
-  const Vec3 stick = G_inv * (Vec3(target, 0.0, 0.0) - c0);
-  if (stick.x() >= 0.0 && stick.tail<2>().norm() <= mu * stick.x()) return stick;
+  // Sticking: c = (target, 0, 0). In scalars, and the cone test squared: through Eigen's Vec3
+  // the compiler assembled the operands on the stack and reloaded them in wider pieces than it
+  // stored (store-forwarding stalls), and the test waited on a square root.
+  const double r0 = target - c0.x(), r1 = -c0.y(), r2 = -c0.z();
+  const double s0 = G_inv(0, 0) * r0 + G_inv(0, 1) * r1 + G_inv(0, 2) * r2;
+  const double s1 = G_inv(1, 0) * r0 + G_inv(1, 1) * r1 + G_inv(1, 2) * r2;
+  const double s2 = G_inv(2, 0) * r0 + G_inv(2, 1) * r1 + G_inv(2, 2) * r2;
+  if (s0 >= 0.0 && s1 * s1 + s2 * s2 <= (mu * s0) * (mu * s0)) return Vec3(s0, s1, s2);
   const double ln0 = (target - c0.x()) / G(0, 0);
   if (mu <= 0.0) return Vec3(std::max(0.0, ln0), 0.0, 0.0);
   Vec3 slide;
