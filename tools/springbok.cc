@@ -38,8 +38,8 @@ int RunBench(const ThroughputConfig& config, const std::string& robot,
       "fall, %.1f s per case, seed %llu\n",
       config.robots, base_model.name.c_str(), 1e3 * config.target_period, config.seconds,
       static_cast<unsigned long long>(config.seed));
-  std::printf("%-18s %8s %8s %14s %14s %18s %8s\n", "terrain", "dt", "threads", "steps", "steps/s",
-              "steps/s/thread", "resets");
+  std::printf("%-18s %8s %8s %12s %12s %15s %8s %25s %8s\n", "terrain", "dt", "threads", "steps",
+              "steps/s", "steps/s/thread", "rounds", "per thread: median round", "resets");
   for (const std::string& text : terrain_specs) {
     const TerrainSpec spec = ParseTerrainSpec(text);
     terrains::GeneratorParams params;
@@ -51,9 +51,13 @@ int RunBench(const ThroughputConfig& config, const std::string& robot,
       model.options.dt = dt;
       engine::Validate(model);
       for (const ThroughputResult& r : MeasureThroughput(model, terrain, config)) {
-        std::printf("%-18s %8.4f %8d %14lld %14.0f %18.0f %8lld\n", text.c_str(), dt, r.threads,
-                    static_cast<long long>(r.steps), r.steps_per_second,
-                    r.steps_per_second_per_thread, static_cast<long long>(r.resets));
+        char spread[64];
+        std::snprintf(spread, sizeof(spread), "%.0f (%.0f-%.0f)", r.median_round_per_thread,
+                      r.min_round_per_thread, r.max_round_per_thread);
+        std::printf("%-18s %8.4f %8d %12lld %12.0f %15.0f %8d %25s %8lld\n", text.c_str(), dt,
+                    r.threads, static_cast<long long>(r.steps), r.steps_per_second,
+                    r.steps_per_second_per_thread, r.rounds, spread,
+                    static_cast<long long>(r.resets));
         std::fflush(stdout);
       }
     }

@@ -77,9 +77,11 @@ std::vector<ThroughputResult> MeasureThroughput(const engine::Model& model,
     }
     oneapi::tbb::task_arena arena(threads);
     std::int64_t steps = 0;
+    std::vector<double> round_rates;  // steps/s per thread of each round
     const auto start = std::chrono::steady_clock::now();
     double elapsed = 0.0;
     while (elapsed < config.seconds) {
+      const auto round_start = std::chrono::steady_clock::now();
       arena.execute([&] {
         oneapi::tbb::parallel_for(0, config.robots, [&](int i) {
           Robot& r = robots[i];
@@ -95,8 +97,12 @@ std::vector<ThroughputResult> MeasureThroughput(const engine::Model& model,
           }
         });
       });
-      steps += static_cast<std::int64_t>(config.robots) * kStepsPerTask;
-      elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      const auto round_end = std::chrono::steady_clock::now();
+      const std::int64_t round_steps = static_cast<std::int64_t>(config.robots) * kStepsPerTask;
+      steps += round_steps;
+      round_rates.push_back(static_cast<double>(round_steps) / threads /
+                            std::chrono::duration<double>(round_end - round_start).count());
+      elapsed = std::chrono::duration<double>(round_end - start).count();
     }
     ThroughputResult res;
     res.threads = threads;
@@ -105,6 +111,13 @@ std::vector<ThroughputResult> MeasureThroughput(const engine::Model& model,
     res.steps_per_second = static_cast<double>(steps) / elapsed;
     res.steps_per_second_per_thread = res.steps_per_second / threads;
     for (const Robot& r : robots) res.resets += r.resets;
+    res.rounds = static_cast<int>(round_rates.size());
+    std::sort(round_rates.begin(), round_rates.end());
+    const std::size_t n = round_rates.size();
+    res.median_round_per_thread =
+        n % 2 == 1 ? round_rates[n / 2] : 0.5 * (round_rates[n / 2 - 1] + round_rates[n / 2]);
+    res.min_round_per_thread = round_rates.front();
+    res.max_round_per_thread = round_rates.back();
     results.push_back(res);
   }
   return results;

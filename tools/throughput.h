@@ -25,6 +25,14 @@ struct ThroughputResult {
   double steps_per_second = 0.0;
   double steps_per_second_per_thread = 0.0;
   std::int64_t resets = 0;  // falls and time-outs
+  // The run is a sequence of rounds (every robot 100 steps), each timed. The median round's rate
+  // per thread is the figure a shared machine disturbs least: a round slowed by another process
+  // moves the overall rate, not the median; so does the first round, faster while the robots
+  // still stand. Min and max show the spread.
+  int rounds = 0;
+  double median_round_per_thread = 0.0;  // steps/s per thread
+  double min_round_per_thread = 0.0;
+  double max_round_per_thread = 0.0;
 };
 
 /// Steps config.robots copies of `model` on `terrain`, each started standing at its own spot of the
