@@ -168,22 +168,31 @@ BENCHMARK(BM_SideBySideMujocoFlat)->MinTime(1.0);
 BENCHMARK(BM_SideBySideSpringbokRough)->MinTime(1.0);
 BENCHMARK(BM_SideBySideMujocoRough)->MinTime(1.0);
 
-// The console table, plus the steps/s of every run kept for the ratio summary.
+// The console table, plus the steps/s of every run kept for the ratio summary (and the median
+// aggregate, which is all that --benchmark_report_aggregates_only=true reports).
 class RatioReporter : public benchmark::ConsoleReporter {
  public:
   void ReportRuns(const std::vector<Run>& runs) override {
     ConsoleReporter::ReportRuns(runs);
     for (const Run& run : runs) {
-      if (run.run_type != Run::RT_Iteration || run.error_occurred) continue;
+      if (run.error_occurred) continue;
       const auto it = run.counters.find("items_per_second");
-      if (it != run.counters.end()) rates_[run.run_name.function_name].push_back(it->second);
+      if (it == run.counters.end()) continue;
+      if (run.run_type == Run::RT_Iteration) {
+        rates_[run.run_name.function_name].push_back(it->second);
+      } else if (run.aggregate_name == "median") {
+        medians_[run.run_name.function_name] = it->second;
+      }
     }
   }
 
-  // Median steps/s of a benchmark (0 if it did not run).
+  // Median steps/s of a benchmark over its runs, else its reported median (0 if it did not run).
   double Median(const std::string& name) const {
     const auto it = rates_.find(name);
-    if (it == rates_.end() || it->second.empty()) return 0.0;
+    if (it == rates_.end() || it->second.empty()) {
+      const auto m = medians_.find(name);
+      return m == medians_.end() ? 0.0 : m->second;
+    }
     std::vector<double> v = it->second;
     std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
     return v[v.size() / 2];
@@ -191,6 +200,7 @@ class RatioReporter : public benchmark::ConsoleReporter {
 
  private:
   std::map<std::string, std::vector<double>> rates_;
+  std::map<std::string, double> medians_;
 };
 
 }  // namespace
