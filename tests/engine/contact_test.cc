@@ -48,6 +48,21 @@ Data StandingRobot(const Model& model, const terrains::Heightfield& terrain, dou
   return d;
 }
 
+// A tile of `type` at difficulty 1, the hardest.
+terrains::Heightfield Hardest(terrains::TerrainType type, std::uint64_t seed) {
+  terrains::GeneratorParams params;
+  params.difficulty = 1.0;
+  params.seed = seed;
+  return terrains::Generate(type, params);
+}
+
+// New PD targets drawn uniformly within +-0.5 rad of the standing pose (as the benchmark's).
+void RandomTargets(const Model& model, std::mt19937_64* rng, Data* d) {
+  for (int j = 0; j < kNumJoints; ++j) {
+    d->q_target[j] = model.q_stand[j] + std::uniform_real_distribution<double>(-0.5, 0.5)(*rng);
+  }
+}
+
 double MaxPenetration(const Data& d) {
   double depth = 0.0;
   for (int i = 0; i < d.contacts.count; ++i) depth = std::max(depth, d.contacts.contacts[i].depth);
@@ -214,10 +229,7 @@ double PlacedOverlap(const Model& model, const terrains::Heightfield& terrain, D
 }
 
 void StressOnTerrain(const Model& model, terrains::TerrainType type, Spawn spawn) {
-  terrains::GeneratorParams params;
-  params.difficulty = 1.0;
-  params.seed = 3;
-  const terrains::Heightfield terrain = terrains::Generate(type, params);
+  const terrains::Heightfield terrain = Hardest(type, 3);
   std::mt19937_64 rng(7);
   // Spread: x, y uniform in +-2.5 m from the centre, redrawn until the standing robot placed
   // there overlaps the terrain by at most 1 mm (not inside a wall or over a stone's edge).
@@ -404,20 +416,12 @@ TEST(ContactTest, FootContactGroupsSatisfyTheContactConditions) {
   int checked_groups = 0, active_secondaries = 0, unconverged = 0, steps = 0;
   for (terrains::TerrainType type :
        {terrains::TerrainType::kRough, terrains::TerrainType::kStairsUp}) {
-    terrains::GeneratorParams params;
-    params.difficulty = 1.0;
-    params.seed = 5;
-    const terrains::Heightfield terrain = terrains::Generate(type, params);
+    const terrains::Heightfield terrain = Hardest(type, 5);
     std::mt19937_64 rng(11);
     for (int robot = 0; robot < 8; ++robot) {
       Data d = StandingRobot(model, terrain, 0.4 * (robot % 4) - 0.6, 0.8 * (robot / 4) - 0.4);
       for (int i = 0; i < 600; ++i) {
-        if (i % 4 == 0) {
-          for (int j = 0; j < kNumJoints; ++j) {
-            d.q_target[j] =
-                model.q_stand[j] + std::uniform_real_distribution<double>(-0.5, 0.5)(rng);
-          }
-        }
+        if (i % 4 == 0) RandomTargets(model, &rng, &d);
         Step(model, terrain, &d);
         ++steps;
         const ContactSolverWorkspace& ws = d.solver;
@@ -485,20 +489,12 @@ TEST(ContactTest, SolverVelocityChangeIsTheSolveOfItsImpulses) {
   double worst = 0.0;
   for (terrains::TerrainType type :
        {terrains::TerrainType::kRough, terrains::TerrainType::kStairsUp}) {
-    terrains::GeneratorParams params;
-    params.difficulty = 1.0;
-    params.seed = 3;
-    const terrains::Heightfield terrain = terrains::Generate(type, params);
+    const terrains::Heightfield terrain = Hardest(type, 3);
     std::mt19937_64 rng(5);
     for (int robot = 0; robot < 4; ++robot) {
       Data d = StandingRobot(model, terrain, 0.4 * robot - 0.6, 0.0);
       for (int i = 0; i < 400; ++i) {
-        if (i % 4 == 0) {
-          for (int j = 0; j < kNumJoints; ++j) {
-            d.q_target[j] =
-                model.q_stand[j] + std::uniform_real_distribution<double>(-0.5, 0.5)(rng);
-          }
-        }
+        if (i % 4 == 0) RandomTargets(model, &rng, &d);
         Step(model, terrain, &d);
         if (i % 5 != 0 || d.contacts.count == 0) continue;
         // The last step's kinematics, factorisation and contacts, solved again for a free
@@ -540,12 +536,7 @@ std::vector<VecQ> RunRobots(const Model& model, const terrains::Heightfield& ter
   arena.execute([&] {
     oneapi::tbb::parallel_for(0, robots, [&](int r) {
       for (int i = 0; i < 200; ++i) {
-        if (i % 4 == 0) {
-          for (int j = 0; j < kNumJoints; ++j) {
-            data[r].q_target[j] =
-                model.q_stand[j] + std::uniform_real_distribution<double>(-0.5, 0.5)(rngs[r]);
-          }
-        }
+        if (i % 4 == 0) RandomTargets(model, &rngs[r], &data[r]);
         Step(model, terrain, &data[r]);
       }
     });
