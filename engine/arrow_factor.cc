@@ -79,7 +79,7 @@ VecV SolveMassMatrix(const ArrowFactor& factor, const VecV& r) {
 
 VecV SolveMassMatrixFromForward(const ArrowFactor& factor, const Vec6& z,
                                 const std::array<Vec3, kNumLegs>& r_legs) {
-  // x_b = S^-1 rb = L^-T z by back substitution.
+  // x_b = S^-1 (r_b - sum_l B_l D_l^-1 r_l) = L^-T z by back substitution.
   const Mat6& L = factor.schur.matrixLLT();
   const Vec6& inv = factor.schur_inv_diag;
   VecV x;

@@ -33,10 +33,10 @@ void BuildConstraints(const Model& model, const VecV& v_free, Data* data);
 /// data->factor.
 VecV SolveConstraints(const Model& model, Data* data);
 
-/// Generalised pseudo-impulse that pushes penetrating contacts out by penetration_recovery of
-/// their depth beyond penetration_slop (normal rows only, split from the velocities so that no
-/// kinetic energy is added; a foot's normal rows solved together exactly). Returns the
-/// pseudo-velocity H^-1 J_n^T lambda_p (kNv x 1), zero when nothing penetrates.
+/// The pseudo-velocity that pushes penetrating contacts out by penetration_recovery of their
+/// depth beyond penetration_slop (normal rows only, split from the velocities so that no kinetic
+/// energy is added; a foot's normal rows solved together exactly): H^-1 J_n^T lambda_p
+/// (kNv x 1) for the pseudo-impulses lambda_p, zero when nothing penetrates.
 VecV PositionCorrection(const Model& model, const Data& data);
 
 /// Records this step's contacts and impulses for the next step's warm start, and the contact
