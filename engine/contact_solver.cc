@@ -639,11 +639,14 @@ bool SolveGroupSlides(const GroupRows& G, const GroupVec& c0, const GroupVec& ta
 // rejected. The answer is the first mode whose sticking impulses lie in their cones, whose
 // sliding impulses push, whose off cones and inactive secondaries do not approach faster than
 // allowed, and whose rows hold. If there is none, one contact-by-contact pass from the current
-// impulses (in/out). Checked against J v_next by
+// impulses (in/out), and the group gives up its exact solve for the rest of the step. With
+// last_mode_only (a group formed early, kLegGroupEarlySweeps) only the last sweep's mode is
+// tried, and if it is not consistent the contact-by-contact pass sets the mode the next sweep
+// tries, the exact solve kept. Checked against J v_next by
 // ContactTest.FootContactGroupsSatisfyTheContactConditions and
 // ContactTest.FootUnderACyclingShankContactStaysSupported.
-void SolveLegGroup(const GroupVec& c0, int primary, ContactSolverWorkspace* ws, LegGroup* group,
-                   GroupVec* lambda) {
+void SolveLegGroup(const GroupVec& c0, int primary, bool last_mode_only, ContactSolverWorkspace* ws,
+                   LegGroup* group, GroupVec* lambda) {
   constexpr double kEps = 1e-10;          // N s, and m/s for the approach checks
   constexpr double kRowTolerance = 1e-8;  // m/s a held row may miss its target by
   ConstraintBlock& p = ws->blocks[primary];
@@ -661,10 +664,10 @@ void SolveLegGroup(const GroupVec& c0, int primary, ContactSolverWorkspace* ws, 
   }
   for (int a = 0; a < m; ++a) target[3 * k + a] = ws->blocks[p.secondaries[a]].target;
   const unsigned cone_codes = PowerOf3(k);
-  const unsigned num_modes = group->exact ? cone_codes << m : 0;
+  const unsigned num_modes = !group->exact ? 0 : (last_mode_only ? 1 : cone_codes << m);
   // Two passes: every mode with one start for its slides, then the modes with two or more
   // sliding cones again with restarts (SolveGroupSlides), the costly part, only if needed.
-  for (unsigned i = 0; i < 2 * num_modes; ++i) {
+  for (unsigned i = 0; i < (last_mode_only ? num_modes : 2 * num_modes); ++i) {
     const bool restarts = i >= num_modes;
     const unsigned order = i % num_modes;
     const unsigned mode = order == 0 ? group->mode : (order <= group->mode ? order - 1 : order);
@@ -777,7 +780,7 @@ void SolveLegGroup(const GroupVec& c0, int primary, ContactSolverWorkspace* ws, 
   // No mode is consistent: one pass contact by contact from the current impulses, as the sweeps
   // would without the group (the foot with its secondaries, then the body contacts), so that
   // the sweeps' residual still tells whether they converge.
-  group->exact = false;
+  if (!last_mode_only) group->exact = false;
   GroupVec l = *lambda;
   {
     const GroupVec cv = c0 + G_full * l;
@@ -887,6 +890,17 @@ constexpr int kLegGroupSweeps = 50;
 // 23 % (rough) and 10 % (flat) of all sweeps.
 constexpr int kLegGroupTrendSweeps = 12;
 constexpr int kLegGroupTrendSpan = 4;
+// Before either, a step still far from converged after kLegGroupEarlySweeps sweeps (residual
+// above kLegGroupEarlyResidual tolerances: most steps converge in 4-5) forms its leg groups with
+// the cheap solve, the last sweep's mode only (SolveLegGroup's last_mode_only), which costs about
+// what the group's contacts' own solves do; the full mode search starts where it did before.
+// These are mostly steps with a thigh or shank contact on a leg whose foot is down, which plain
+// sweeps converge slowly (a 4.7 % tail of the flat bench's steps took ~21 sweeps, 18.5 % of all
+// sweeps). Measured on the fixed-work probe (pinned, median of 9 pairs): mean sweeps 5.33 -> 4.78
+// (flat), 5.34 -> 4.80 (rough); wall time -7.6 % flat, -5.0 % rough. From sweep 4 the same, from
+// 3 +1.3 % flat.
+constexpr int kLegGroupEarlySweeps = 5;
+constexpr double kLegGroupEarlyResidual = 100.0;
 
 // Whether a residual falling from `before` to `now` over kLegGroupTrendSpan sweeps, at the same
 // rate, stays above `tolerance` until sweep kLegGroupSweeps (`done` sweeps so far).
@@ -1115,7 +1129,8 @@ VecV SolveConstraints(const Model& model, Data* data) {
   if (ws.num_blocks == 0) return VecV::Zero();
   // The residuals of the last kLegGroupTrendSpan sweeps, sweep k's at k % kLegGroupTrendSpan.
   std::array<double, kLegGroupTrendSpan> recent{};
-  bool grouped = false;
+  bool grouped = false;      // leg groups with the full mode search
+  bool early_group = false;  // leg groups formed early, the last mode only (kLegGroupEarlySweeps)
   for (int sweep = 0; sweep < model.options.contact_iterations; ++sweep) {
     if (sweep > 0) {
       // Not converged after `sweep` sweeps: leg groups now? (LegGroup, kLegGroupTrendSweeps.)
@@ -1124,8 +1139,13 @@ VecV SolveConstraints(const Model& model, Data* data) {
           (sweep == kLegGroupSweeps ||
            (sweep >= kLegGroupTrendSweeps &&
             TrendMissesTolerance(slot, ws.residual, model.options.contact_tolerance, sweep)))) {
-        GroupLegContacts(data);
+        if (!early_group) GroupLegContacts(data);  // else the early groups go on, now in full
+        early_group = false;
         grouped = true;
+      } else if (!grouped && !early_group && sweep >= kLegGroupEarlySweeps &&
+                 ws.residual > kLegGroupEarlyResidual * model.options.contact_tolerance) {
+        GroupLegContacts(data);
+        early_group = true;
       }
       slot = ws.residual;
     }
@@ -1150,7 +1170,7 @@ VecV SolveConstraints(const Model& model, Data* data) {
         }
         const GroupVec c0 = c - group.G * old;
         GroupVec next = old;
-        SolveLegGroup(c0, i, &ws, &group, &next);
+        SolveLegGroup(c0, i, early_group, &ws, &group, &next);
         for (int cc = 0; cc < k; ++cc) {
           const Vec3 delta = next.segment<3>(3 * cc) - old.segment<3>(3 * cc);
           Accumulate(*cone[cc], delta, &ws);
