@@ -70,9 +70,11 @@ struct ContactSet {
 /// the points moves nothing) and with different targets both cannot stick; Gauss-Seidel then
 /// raises that internal push sweep after sweep until a cone gives way, and cycles. Such a leg is
 /// one leg group (LegGroup): the foot's block, its secondaries and up to kMaxLegGroupCones - 1
-/// body contacts of the leg, solved exactly together by enumerating the cones' modes. The group
-/// solve costs several contact solves, so a step forms its leg groups only when plain sweeps are
-/// not converging: from kLegGroupTrendSweeps on, when their residual's trend would miss the
+/// body contacts of the leg, solved exactly together by enumerating the cones' modes. The full
+/// search over the modes costs many contact solves, so a step forms its leg groups only when
+/// plain sweeps are slow: after kLegGroupEarlySweeps, if still far from converged, trying only
+/// the last sweep's mode (about the cost of the contacts' own solves); from
+/// kLegGroupTrendSweeps on with the full search, when the residual's trend would miss the
 /// tolerance by kLegGroupSweeps, and at kLegGroupSweeps in any case (engine/contact_solver.cc).
 /// Nearly every step converges in a few sweeps without them.
 struct ConstraintBlock {

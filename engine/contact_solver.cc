@@ -897,7 +897,7 @@ constexpr int kLegGroupTrendSpan = 4;
 // These are mostly steps with a thigh or shank contact on a leg whose foot is down, which plain
 // sweeps converge slowly (a 4.7 % tail of the flat bench's steps took ~21 sweeps, 18.5 % of all
 // sweeps). Measured on the fixed-work probe (pinned, median of 9 pairs): mean sweeps 5.33 -> 4.78
-// (flat), 5.34 -> 4.80 (rough); wall time -7.6 % flat, -5.0 % rough. From sweep 4 the same, from
+// (flat), 5.34 -> 4.80 (rough); wall time -7.2 % flat, -4.9 % rough. From sweep 4 the same, from
 // 3 +1.3 % flat.
 constexpr int kLegGroupEarlySweeps = 5;
 constexpr double kLegGroupEarlyResidual = 100.0;
