@@ -879,7 +879,7 @@ Mat3 CrossDelassus(const ConstraintBlock& a, const ConstraintBlock& b) {
 // Sweeps of plain Gauss-Seidel before a step that has not converged forms its leg groups: nearly
 // every step converges well before (bench: 4-8 sweeps), and the group solve costs several times a
 // contact's, so only the steps that need it pay for it. (With model.options.contact_iterations at
-// or below kLegGroupTrendSweeps, no step forms them.)
+// or below kLegGroupEarlySweeps, no step forms them.)
 constexpr int kLegGroupSweeps = 50;
 // A step forms them earlier, after at least kLegGroupTrendSweeps sweeps, when its residual's
 // trend over the last kLegGroupTrendSpan sweeps says plain sweeps would not converge by
