@@ -27,9 +27,10 @@ constexpr double kLocalStep = 1e-7;
 // A patch is treated as convex for a query point when |z_XY| * max|z - q_z| stays below this
 // (f is then strictly convex over the searched box, see NewtonNearest).
 constexpr double kConvexityLimit = 0.9;
-// Non-convex patches: samples along X, then regula falsi (or golden-section) iterations in the
-// best bracket until it is narrower than kGoldenTolerance [m] (the distance, stationary there, is
-// then exact to ~1e-18 m; at most kGoldenIterations, 0.618^60 of a bracket for golden section).
+// Non-convex patches: samples along X, then (unless the best is a box end that is the minimum,
+// EndIsMinimum) regula falsi or golden-section iterations in the best bracket until it is
+// narrower than kGoldenTolerance [m] (the distance, stationary there, is then exact to ~1e-18 m;
+// at most kGoldenIterations, 0.618^60 of a bracket for golden section).
 constexpr int kRuledSamples = 16;
 constexpr int kGoldenIterations = 60;
 constexpr double kGoldenTolerance = 1e-9;
@@ -196,20 +197,48 @@ double RuledDist2(const Bilinear& s, const Box& box, const Vec3& q, double X, do
   return Dist2(s, q, X, *Y);
 }
 
+// Whether RuledNearest's best sample k, an end of the box, is the minimum: phi rises into the box
+// from it (phi' >= 0 at the low end, <= 0 at the high end, also at the next sample) and the cubic
+// Hermite interpolant of (phi, phi') over that interval has no stationary point inside (no dip
+// narrower than the samples' spacing). The nearest point of a cell is often on its edge with a
+// neighbour: golden section then spent ~34 evaluations converging onto the end (on the rough
+// bench every golden-section call was such an end, about half of all RuledNearest calls).
+// value, slope: phi and phi' / 2 at the samples; step: their spacing.
+bool EndIsMinimum(int k, const std::array<double, kRuledSamples + 1>& value,
+                  const std::array<double, kRuledSamples + 1>& slope, double step) {
+  if (k != 0 && k != kRuledSamples) return false;
+  // The interval from the end into the box, parametrised by s in [0, 1] from the end: dphi/ds =
+  // 2 slope step (slope holds phi' / 2), its sign turned at the high end.
+  const int k1 = k == 0 ? 1 : kRuledSamples - 1;
+  const double sign = k == 0 ? 2.0 * step : -2.0 * step;
+  const double p0 = value[k], p1 = value[k1], m0 = sign * slope[k], m1 = sign * slope[k1];
+  if (!(m0 >= 0.0 && m1 >= 0.0)) return false;
+  // The Hermite interpolant's derivative a s^2 + b s + c: no root in (0, 1).
+  const double a = 6.0 * (p0 - p1) + 3.0 * (m0 + m1), b = 6.0 * (p1 - p0) - 4.0 * m0 - 2.0 * m1;
+  const double c = m0;
+  const auto root_inside = [](double r) { return r > 0.0 && r < 1.0; };
+  if (a == 0.0) return !(b != 0.0 && root_inside(-c / b));
+  const double disc = b * b - 4.0 * a * c;
+  if (disc < 0.0) return true;
+  const double sq = std::sqrt(disc);
+  return !root_inside((-b - sq) / (2.0 * a)) && !root_inside((-b + sq) / (2.0 * a));
+}
+
 // Non-convex case (the point is beyond a focal distance of a strongly twisted patch): minimise
 // the exact 1-D function phi(X) = min_Y f(X, Y) over [x0, x1] by sampling, then in the best
 // sample's bracket by Illinois regula falsi on phi' when phi' changes sign across it
-// (superlinear: about 6 evaluations), else (a minimum at an end of the box, or no sign change)
-// by golden section; the best point seen is kept.
+// (superlinear: about 6 evaluations); a best sample at an end of the box that EndIsMinimum
+// confirms is the answer; else (no sign change) golden section. The best point seen is kept.
 void RuledNearest(const Bilinear& s, const Box& box, const Vec3& q, double* X_out, double* Y_out) {
   const double step = (box.x1 - box.x0) / kRuledSamples;
   const auto sample = [&](int k) { return k == kRuledSamples ? box.x1 : box.x0 + k * step; };
   double Y = 0.0, dphi = 0.0;
   int best_k = 0;
   double best_f = std::numeric_limits<double>::infinity();
-  std::array<double, kRuledSamples + 1> slope;
+  std::array<double, kRuledSamples + 1> value, slope;
   for (int k = 0; k <= kRuledSamples; ++k) {
     const double f = RuledDist2(s, box, q, sample(k), &Y, &slope[k]);
+    value[k] = f;
     if (f < best_f) {
       best_f = f;
       best_k = k;
@@ -242,7 +271,7 @@ void RuledNearest(const Bilinear& s, const Box& box, const Vec3& q, double* X_ou
         side = +1;
       }
     }
-  } else {
+  } else if (!EndIsMinimum(best_k, value, slope, step)) {
     constexpr double kInvPhi = 0.6180339887498949;  // (sqrt(5) - 1) / 2
     double x1 = hi - kInvPhi * (hi - lo), x2 = lo + kInvPhi * (hi - lo);
     double f1 = RuledDist2(s, box, q, x1, &Y, &dphi), f2 = RuledDist2(s, box, q, x2, &Y, &dphi);

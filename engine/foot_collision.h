@@ -62,7 +62,7 @@ struct TerrainProximity {
 /// vertical projection (to ~1e-13 m), restricted to the part of the cell that can beat the best
 /// point so far; where the squared distance is not convex there (|z_xy| |z - p_z| >= 0.9, a
 /// strongly twisted cell), a 1-D search along the patch's straight rulings (17 samples, then
-/// golden section). Blocky tops and walls: closed form.
+/// regula falsi in the best bracket, or golden section). Blocky tops and walls: closed form.
 /// A non-finite p_W gives distance = +infinity. Never allocates.
 TerrainProximity NearestTerrainPoint(const terrains::Heightfield& terrain, const Vec3& p_W,
                                      double max_distance);
