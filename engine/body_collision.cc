@@ -571,9 +571,14 @@ int AxisComponents(const Vec3& n) {
 // A minimum of g in [lo.t, hi.t], where g'(lo) < 0 < g'(hi): Illinois-type regula falsi on g'
 // (superlinear at a smooth minimum; a kink of g, where g' jumps, is a root of g' as well), the
 // best sample seen returned, and the final bracket in *lo_end, *hi_end (the bracket may hold more
-// than one minimum; the refinement converges to one of them).
+// than one minimum; the refinement converges to one of them). It stops early once g cannot fall
+// below `margin` inside the bracket (g is `length`-Lipschitz in t): no sample it could still take
+// would be a contact or replace a best sample that is one. Half the refinements on the rough
+// bench end above the margin (a shank's lowest part passing over a bump), most of them clear of
+// it after one or two iterations.
 CapsuleSample RefineMinimum(const CapsuleSegment& seg, CapsuleSample lo, CapsuleSample hi,
-                            CapsuleSample* lo_end, CapsuleSample* hi_end) {
+                            double length, double margin, CapsuleSample* lo_end,
+                            CapsuleSample* hi_end) {
   CapsuleSample best = lo.g <= hi.g ? lo : hi;
   double dlo = lo.dg, dhi = hi.dg;  // derivatives as used by the secant (Illinois-halved)
   int side = 0;                     // which end the last iteration moved: -1 lo, +1 hi
@@ -596,6 +601,7 @@ CapsuleSample RefineMinimum(const CapsuleSegment& seg, CapsuleSample lo, Capsule
       if (side == +1) dlo *= 0.5;
       side = +1;
     }
+    if (0.5 * (lo.g + hi.g - (hi.t - lo.t) * length) >= margin) break;
   }
   *lo_end = lo;
   *hi_end = hi;
@@ -664,7 +670,7 @@ struct MinimumScan {
   // first, the shank got no contact on the edge and sank 1.6 cm into it within two steps.
   void Refine(const CapsuleSample& lo, const CapsuleSample& hi, int splits) {
     CapsuleSample lo_end, hi_end;
-    Keep(RefineMinimum(seg, lo, hi, &lo_end, &hi_end));
+    Keep(RefineMinimum(seg, lo, hi, length, margin, &lo_end, &hi_end));
     Hidden(lo, lo_end, splits);
     Hidden(hi_end, hi, splits);
   }
