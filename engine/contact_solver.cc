@@ -109,12 +109,36 @@ class SlideProblem {
     return out;
   }
 
-  // Sets e->lambda_n for the slip direction u (the normal row alone); false where Evaluate(u)
-  // would not be valid.
-  bool NormalImpulseAt(const Eigen::Vector2d& u, SlideEval* e) const {
+  // Newton's step -f / df for the misalignment at the unit slip direction u, clamped to
+  // [-0.5, 0.5], and whether s . u >= 0 there; false where Evaluate(u) would not be valid or
+  // df = 0. The same quantities as Evaluate's, with f and df both scaled by g^2 so that lambda_n
+  // is never formed: one division instead of three on NewtonSlide's chain of dependent
+  // operations (g s = g c_t + rhs push, g^2 s' = -rhs g' push - mu rhs g G_tt u_perp).
+  bool NewtonStep(const Eigen::Vector2d& u, double* step, bool* along_ok) const {
     const double g = g_nn_ - mu_ * g_nt_.dot(u);
-    if (!(g > 0.0)) return false;
-    e->lambda_n = rhs_ / g;
+    if (!(g > 0.0) || !(rhs_ >= 0.0)) return false;  // lambda_n = rhs / g < 0: pulls
+    const Eigen::Vector2d u_perp(-u.y(), u.x());
+    const double dg = -mu_ * g_nt_.dot(u_perp);
+    const Eigen::Vector2d push = g_tn_ - mu_ * (G_tt_ * u);
+    const Eigen::Vector2d gs = g * c_t_ + rhs_ * push;
+    const Eigen::Vector2d g2ds = (-rhs_ * dg) * push - (mu_ * rhs_ * g) * (G_tt_ * u_perp);
+    const double along = u.dot(gs);
+    const double f = g * u_perp.dot(gs);
+    const double df = -g * along + u_perp.dot(g2ds);
+    if (df == 0.0) return false;
+    *step = std::clamp(-f / df, -0.5, 0.5);
+    *along_ok = along >= 0.0;
+    return true;
+  }
+
+  // The direction v / |v| (v = u + step u_perp, norm = |v|) into *u and the normal impulse there
+  // (the normal row alone) into e->lambda_n, from v itself: the two divisions do not wait on each
+  // other. False where Evaluate(v / |v|) would not be valid.
+  bool TurnTo(const Eigen::Vector2d& v, double norm, Eigen::Vector2d* u, SlideEval* e) const {
+    const double g_norm = g_nn_ * norm - mu_ * g_nt_.dot(v);  // g at v / |v|, times |v|
+    *u = v / norm;
+    if (!(g_norm > 0.0)) return false;
+    e->lambda_n = rhs_ * norm / g_norm;
     return e->lambda_n >= 0.0;
   }
 
@@ -159,18 +183,25 @@ const std::array<Eigen::Vector2d, kSlipGrid + 1>& SlipGrid() {
 // the convergence test bounds the last sweep's change of the friction impulse, mu lambda_n
 // times that sweep's step, below the tolerance. (Solving to |step| < 1e-10 instead took 2.7
 // evaluations per call on the flat bench, this takes 1.1, with the same number of sweeps.)
-// On success *e holds lambda_n at *u (its other fields belong to the last evaluated direction);
-// false if it leaves the valid region, reaches the anti-parallel root (s . u < 0) or does not
-// settle in 20 iterations.
+// Each iteration is a chain of dependent operations (NewtonStep, the turn, TurnTo): with
+// Evaluate's three divisions and a normalisation on it, this was 13 % of the flat bench's step;
+// with one division, a square root and two independent divisions, fixed-work wall time -3 %
+// flat, -1 % rough.
+// On success e->lambda_n holds lambda_n at *u (its other fields are not set); false if it leaves
+// the valid region, reaches the anti-parallel root (s . u < 0) or does not settle in 20
+// iterations.
 bool NewtonSlide(const SlideProblem& problem, Eigen::Vector2d* u, SlideEval* e) {
   constexpr double kSlideAcceptStep = 0.05;  // rad
   for (int it = 0; it < 20; ++it) {
-    *e = problem.Evaluate(*u);
-    if (!e->valid || e->df == 0.0) return false;
-    const double step = std::clamp(-e->f / e->df, -0.5, 0.5);
-    if (!(e->along >= 0.0) && std::abs(step) < kSlideAcceptStep) return false;
-    *u = (*u + step * Eigen::Vector2d(-u->y(), u->x())).normalized();
-    if (std::abs(step) < kSlideAcceptStep) return problem.NormalImpulseAt(*u, e);
+    double step = 0.0;
+    bool along_ok = false;
+    if (!problem.NewtonStep(*u, &step, &along_ok)) return false;
+    const bool last = std::abs(step) < kSlideAcceptStep;
+    if (last && !along_ok) return false;
+    const Eigen::Vector2d v = *u + step * Eigen::Vector2d(-u->y(), u->x());
+    const double norm = std::sqrt(v.squaredNorm());
+    if (last) return problem.TurnTo(v, norm, u, e);
+    *u = v / norm;
   }
   return false;
 }
