@@ -776,8 +776,11 @@ struct CapsulePoint {
 // and the ends (so a capsule lying on flat ground rests on both), each with the other terrain
 // features its sphere reaches, at most kMaxContactsPerShape, the deepest first, points within
 // kCapsuleMergeLength along the segment with similar normals (kCapsuleMergeCos) merged.
+// z_top: the terrain's maximum over the capsule's footprint (its world AABB, xy grown by the
+// margin), as CollideBodies culled it with.
 void CollideCapsule(const CollisionShape& shape, int shape_index, const Transform& X_WS,
-                    double margin, const terrains::Heightfield& terrain, ContactSet* contacts) {
+                    double margin, double z_top, const terrains::Heightfield& terrain,
+                    ContactSet* contacts) {
   const double r = shape.radius;
   const double length = 2.0 * shape.half_length;
   const Vec3 axis = X_WS.R.col(2);
@@ -875,8 +878,11 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
       const Vec3 p0 = seg.a + t_at(c0) * seg.ab, p1 = seg.a + t_at(c1) * seg.ab;
       const Vec3 lo = p0.cwiseMin(p1).array() - (r + margin);  // xy: grown by the margin
       const Vec3 hi = p0.cwiseMax(p1).array() + (r + margin);
-      if (std::min(p0.z(), p1.z()) - r >
-          terrain.MaxHeight(lo.x(), lo.y(), hi.x(), hi.y()) + margin) {
+      // The chunk's footprint lies in the shape's, whose terrain maximum is z_top: a chunk clear
+      // of that (a shank's upper chunks) needs no query of its own.
+      const double bottom = std::min(p0.z(), p1.z()) - r;
+      if (bottom > z_top + margin ||
+          bottom > terrain.MaxHeight(lo.x(), lo.y(), hi.x(), hi.y()) + margin) {
         have_previous = false;
         scan.descending = false;
         continue;
@@ -953,7 +959,7 @@ void CollideBodies(const Model& model, const terrains::Heightfield& terrain, con
     const double z_top = terrain.MaxHeight(lo.x(), lo.y(), hi.x(), hi.y());
     if (lo.z() > z_top + margin) continue;
     if (shape.type == CollisionShape::Type::kCapsule) {
-      CollideCapsule(shape, s, X_WS, margin, terrain, contacts);
+      CollideCapsule(shape, s, X_WS, margin, z_top, terrain, contacts);
     } else {
       CollideBox(shape, s, X_WS, margin, lo, hi, z_top, terrain, contacts);
     }
