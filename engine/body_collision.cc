@@ -776,12 +776,20 @@ struct CapsulePoint {
 // and the ends (so a capsule lying on flat ground rests on both), each with the other terrain
 // features its sphere reaches, at most kMaxContactsPerShape, the deepest first, points within
 // kCapsuleMergeLength along the segment with similar normals (kCapsuleMergeCos) merged.
-// z_top: the terrain's maximum over the capsule's footprint (its world AABB, xy grown by the
-// margin), as CollideBodies culled it with.
+// margin: the shape's detection margin (ShapeMargin), contact_margin its part without the
+// speculative travel; z_top: the terrain's maximum over the capsule's footprint (its world AABB,
+// xy grown by the margin), as CollideBodies culled it with.
 void CollideCapsule(const CollisionShape& shape, int shape_index, const Transform& X_WS,
-                    double margin, double z_top, const terrains::Heightfield& terrain,
-                    ContactSet* contacts) {
+                    double margin, double contact_margin, double z_top,
+                    const terrains::Heightfield& terrain, ContactSet* contacts) {
   const double r = shape.radius;
+  // A capsule whose speculative travel exceeds its radius (ShapeMargin) turns or shifts in the
+  // step by more than the linearised contacts at its minima hold: every scan sample within the
+  // margin is a contact candidate too. Traced in the stress test on stepping stones (a shank at
+  // 7.8 m/s, margin 6.3 cm, pivoting over a stone's top edge into its wall): with contacts at
+  // the minima alone it sank 2.7 cm into the wall within four steps, with these 0.35 cm
+  // (ContactTest.FastShankOverAStoneEdgeIsHeldBySampleContacts).
+  const bool fast = margin - contact_margin > r;
   const double length = 2.0 * shape.half_length;
   const Vec3 axis = X_WS.R.col(2);
   CapsuleSegment seg{&terrain, X_WS.p - shape.half_length * axis, length * axis, r, 0.0};
@@ -889,6 +897,7 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
       }
       for (int k = have_previous ? c0 + 1 : c0; k <= c1; ++k) {
         const CapsuleSample s = seg.At(t_at(k));
+        if (fast && s.g < margin && k != 0 && k != intervals) add_candidate(s);  // ends: below
         if (have_previous) {
           scan.Interval(previous, s, kMaxSplits);
           face_boundary(previous, s);
@@ -959,7 +968,8 @@ void CollideBodies(const Model& model, const terrains::Heightfield& terrain, con
     const double z_top = terrain.MaxHeight(lo.x(), lo.y(), hi.x(), hi.y());
     if (lo.z() > z_top + margin) continue;
     if (shape.type == CollisionShape::Type::kCapsule) {
-      CollideCapsule(shape, s, X_WS, margin, z_top, terrain, contacts);
+      CollideCapsule(shape, s, X_WS, margin, model.options.contact_margin, z_top, terrain,
+                     contacts);
     } else {
       CollideBox(shape, s, X_WS, margin, lo, hi, z_top, terrain, contacts);
     }

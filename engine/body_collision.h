@@ -24,7 +24,9 @@
 //      queries; a kink of g, where g' jumps, is found the same way). A bracket can hold two (one
 //      on each of two edges, a crease between them): the parts of it the refinement's final
 //      bracket left out are examined as in 1.
-//   3. Contact points: each minimum and each end with g < margin, and each far end of a line
+//   3. Contact points: each minimum and each end with g < margin (for a capsule whose
+//      speculative travel exceeds its radius, every sample with g < margin as well: it may turn
+//      in the step by more than contacts at its minima hold), and each far end of a line
 //      contact: where the segment, within about 17 degrees of parallel to a planar face (a blocky
 //      top or wall) and within the margin of it, leaves the face's region (bisected between a
 //      sample on the face and the next off it, to 0.5 mm). A capsule lying along a wall past its

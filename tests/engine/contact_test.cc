@@ -212,6 +212,47 @@ TEST(ContactTest, ShankStopsAtStepWall) {
   EXPECT_LT(d.v[0], 0.5);  // stopped (or bounced back), not passed
 }
 
+// A state traced in StressOnEveryTerrainSpawnedAllOverTheTile (stepping stones, seed 3; the
+// trajectory of a build whose joint sines differed from glibc's in the last bit): the right hind
+// shank at 7.8 m/s pivots over the top edge of a stone into its wall (margin 6.3 cm). With
+// contacts at the capsule's minima alone it sank 1.3, 1.8, 2.2, 2.7 cm into the wall in the next
+// four steps; a fast capsule's samples within the margin are contacts too (CollideCapsule), and
+// it stays within 0.4 cm.
+TEST(ContactTest, FastShankOverAStoneEdgeIsHeldBySampleContacts) {
+  const Model model = robots::AnymalC();
+  const terrains::Heightfield terrain = Hardest(terrains::TerrainType::kSteppingStones, 3);
+  Data d(model);
+  d.q << 3.493987466303103, 4.9216436178007283, 0.25914083784679826, 0.97857017711136385,
+      -0.15969404428258227, -0.12984412618949925, 0.0062228275721219525, -0.17439290292422471,
+      0.1230899971245807, -1.0731790425037788, 0.17996184899567563, 0.19172416913244039,
+      -0.91988533960747088, 0.011550232947898259, -0.45262508036711135, 0.83542145629530118,
+      -0.19662007364186937, -0.10384378377367463, 1.3581192469707652;
+  d.v << 0.0036729028923072789, 0.030984782725629434, 0.03639206321312978, 2.2127682912443265,
+      -0.66803083647175732, 0.43928090432061256, -2.9595384245392422, 5.0115850632737704,
+      -7.8967518756173591, -2.8635968713632831, 0.74001777657735002, 0.37153856742396307,
+      -1.7781835104269466, 1.5846381407678243, -1.812744099177225, -1.7483836381623004,
+      1.9288377324175561, 0.63320482051376459;
+  VecJ first, then;
+  first << -0.69611715241319438, 0.20613753721879335, -1.478376495032764, -0.076214450247884397,
+      0.56770722019058606, 0.1658163796984391, 0.20220293144689819, -1.3799940638482493,
+      0.80087818217639195, 0.2779836486409647, 0.30015199346038179, -0.16914617598329393;
+  then << 0.10924901306472942, 0.0087066532988513412, -1.4190974829805081, 0.055003134115995223,
+      0.38032213493018696, -0.46550738774902145, -0.6871017543418928, -0.15455080963124579,
+      0.35311258661798428, 0.56367747259468659, 0.29220754947531224, 0.47731722708670388;
+  const int shank = LegBody(3, 2);
+  double deepest = 0.0;
+  for (int i = 0; i < 10; ++i) {
+    d.q_target = i < 4 ? first : then;
+    Step(model, terrain, &d);
+    for (int k = 0; k < d.contacts.count; ++k) {
+      const Contact& c = d.contacts.contacts[k];
+      if (c.body == shank) deepest = std::max(deepest, c.depth);
+    }
+  }
+  std::printf("fast shank over a stone edge: deepest shank contact %.4f m\n", deepest);
+  EXPECT_LT(deepest, 0.01);
+}
+
 // Where a stress run puts a robot back: the terrain's centre, or a random clear spot over the
 // tile (see StressOnEveryTerrain).
 enum class Spawn { kCentre, kSpread };
