@@ -35,10 +35,7 @@ void ForwardKinematics(const Model& model, Data* data) {
         lanes::PerLeg3([&](int l) -> const Vec3& { return model.joint_offset[LegJoint(l, k)]; });
     const Lanes angle = lanes::PerLeg([&](int l) { return q[7 + LegJoint(l, k)]; });
     Lanes s, c;
-    for (int l = 0; l < kNumLegs; ++l) {
-      s[l] = std::sin(angle[l]);
-      c[l] = std::cos(angle[l]);
-    }
+    lanes::SinCos(angle, &s, &c);
     // Rodrigues' formula, as AxisAngle(): R = c 1 + s [a]x + (1 - c) a a^T.
     const Lanes one_c = 1.0 - c;
     const Lanes av[3] = {a.x, a.y, a.z};

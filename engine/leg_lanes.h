@@ -5,6 +5,8 @@
 // Private to engine/.
 #pragma once
 
+#include <cmath>
+
 #include "engine/model.h"
 #include "engine/spatial.h"
 
@@ -21,6 +23,63 @@ inline Lanes PerLeg(F&& f) {
 }
 /// Sum over the legs.
 inline double Sum(Lanes x) { return (x[0] + x[1]) + (x[2] + x[3]); }
+
+/// One 64-bit integer per leg (the masks of comparisons between Lanes).
+using IntLanes = long long __attribute__((vector_size(kNumLegs * sizeof(long long))));
+
+/// Lanes with |x| above this take std::sin and std::cos (SinCos).
+inline constexpr double kSinCosRange = 10.0;
+
+/// The sine and cosine of every lane, within 3e-16 of the exact values (tests/engine/
+/// kinematics_test.cc: against std::sin and std::cos). When every |x| <= kSinCosRange (joint
+/// angles: ANYmal's limits are +-3 pi), all four lanes at once: x = k pi/2 + r with k the nearest
+/// integer to x 2/pi and r = (x - k P) - k p, P = double(pi/2) (its three lowest bits are zero,
+/// so k P is exact for |k| <= 7 and x - k P exact by Sterbenz's lemma), p = double(pi/2 - P);
+/// the Taylor polynomials of degree 15 and 16 on |r| <= pi/4 (their remainders are below 5e-17);
+/// the quadrant k mod 4 picks and signs them. Otherwise (a lane beyond the range, or NaN)
+/// std::sin and std::cos lane by lane. The twelve scalar pairs of ForwardKinematics were 4 % of
+/// the flat bench's step.
+inline void SinCos(Lanes x, Lanes* s, Lanes* c) {
+  const Lanes ax = x < 0.0 ? -x : x;
+  const IntLanes in_range = ax <= kSinCosRange;
+  if (!(in_range[0] && in_range[1] && in_range[2] && in_range[3])) {
+    for (int l = 0; l < kNumLegs; ++l) {
+      (*s)[l] = std::sin(x[l]);
+      (*c)[l] = std::cos(x[l]);
+    }
+    return;
+  }
+  constexpr double kTwoOverPi = 0.6366197723675814;
+  constexpr double kPio2 = 1.5707963267948966;         // 0x3ff921fb54442d18
+  constexpr double kPio2Rest = 6.123233995736766e-17;  // pi/2 - kPio2
+  constexpr double kRound = 6755399441055744.0;        // 1.5 * 2^52: x + kRound - kRound rounds x
+  const Lanes k = (x * kTwoOverPi + kRound) - kRound;
+  const Lanes r = (x - k * kPio2) - k * kPio2Rest;
+  const Lanes z = r * r;
+  const Lanes sin_r =
+      r + r * z *
+              (-1.0 / 6.0 +
+               z * (1.0 / 120.0 +
+                    z * (-1.0 / 5040.0 +
+                         z * (1.0 / 362880.0 +
+                              z * (-1.0 / 39916800.0 +
+                                   z * (1.0 / 6227020800.0 + z * (-1.0 / 1307674368000.0)))))));
+  const Lanes cos_r =
+      1.0 - 0.5 * z +
+      z * z *
+          (1.0 / 24.0 + z * (-1.0 / 720.0 +
+                             z * (1.0 / 40320.0 + z * (-1.0 / 3628800.0 +
+                                                       z * (1.0 / 479001600.0 +
+                                                            z * (-1.0 / 87178291200.0 +
+                                                                 z * (1.0 / 20922789888000.0)))))));
+  // Quadrant q = k mod 4: (sin, cos) = (s, c), (c, -s), (-s, -c), (-c, s) for q = 0 .. 3.
+  const IntLanes q = __builtin_convertvector(k, IntLanes);
+  const IntLanes odd = (q & 1) != 0;
+  const Lanes sin_x = odd ? cos_r : sin_r;
+  const Lanes cos_x = odd ? sin_r : cos_r;
+  *s = (q & 2) != 0 ? -sin_x : sin_x;
+  *c = ((q + 1) & 2) != 0 ? -cos_x : cos_x;
+}
 
 /// A 3-vector per leg.
 struct Vec3L {

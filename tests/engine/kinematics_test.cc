@@ -1,12 +1,16 @@
 // Forward kinematics and foot Jacobians: the Jacobians against finite differences of the foot
-// positions, body velocities against finite differences of the poses.
+// positions, body velocities against finite differences of the poses; the lane sine and cosine
+// against std::sin and std::cos.
 #include "engine/kinematics.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <numbers>
 #include <random>
 
+#include "engine/leg_lanes.h"
 #include "engine/step.h"
 #include "robots/anymal_c.h"
 #include "tests/support/random_state.h"
@@ -25,6 +29,47 @@ VecQ Retract(const Model& model, const VecQ& q, const VecV& v_in, double h) {
   d.v = v;
   Integrate(m, &d);
   return d.q;
+}
+
+// lanes::SinCos within 3e-16 of std::sin and std::cos (correctly rounded in glibc, so within
+// half an ulp of the truth) over the whole range it computes itself, at the quadrant boundaries
+// k pi / 4 (and their neighbours) where its reduction switches, and exactly std's beyond it.
+TEST(KinematicsTest, LaneSinCosMatchesTheStandardLibrary) {
+  using lanes::Lanes;
+  double worst = 0.0;
+  const auto check = [&](const Lanes& x) {
+    Lanes s, c;
+    lanes::SinCos(x, &s, &c);
+    for (int l = 0; l < kNumLegs; ++l) {
+      worst = std::max({worst, std::abs(s[l] - std::sin(x[l])), std::abs(c[l] - std::cos(x[l]))});
+    }
+  };
+  constexpr int kSteps = 400000;  // 5e-5 rad apart over [-10, 10]
+  for (int k = 0; k < kSteps; k += 4) {
+    const auto at = [&](int m) { return -10.0 + 20.0 * m / kSteps; };
+    check(Lanes{at(k), at(k + 1), at(k + 2), at(k + 3)});
+  }
+  for (int k = -12; k <= 12; ++k) {
+    const double b = k * std::numbers::pi / 4.0;
+    check(Lanes{b, std::nextafter(b, -20.0), std::nextafter(b, 20.0), -b});
+  }
+  check(Lanes{0.0, -0.0, 1e-300, lanes::kSinCosRange});
+  EXPECT_LE(worst, 3e-16);
+  // A lane out of range sends all four to std (the same values, bit for bit).
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (const Lanes& x : {Lanes{0.3, 1e3, -2.0, 4.0}, Lanes{0.3, nan, -2.0, 4.0},
+                         Lanes{std::numeric_limits<double>::infinity(), 1.0, 2.0, 3.0}}) {
+    Lanes s, c;
+    lanes::SinCos(x, &s, &c);
+    for (int l = 0; l < kNumLegs; ++l) {
+      if (std::isnan(x[l]) || std::isinf(x[l])) {
+        EXPECT_TRUE(std::isnan(s[l]) && std::isnan(c[l]));
+      } else {
+        EXPECT_EQ(s[l], std::sin(x[l]));
+        EXPECT_EQ(c[l], std::cos(x[l]));
+      }
+    }
+  }
 }
 
 TEST(KinematicsTest, FootJacobianMatchesFiniteDifference) {
