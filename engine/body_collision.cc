@@ -957,14 +957,18 @@ void CollideBodies(const Model& model, const terrains::Heightfield& terrain, con
   for (int s = 0; s < static_cast<int>(model.collision_shapes.size()); ++s) {
     const CollisionShape& shape = model.collision_shapes[s];
     const Transform X_WS = data.X_WB[shape.body] * shape.X_BS;
-    const double margin = ShapeMargin(model, ShapeSpeed(shape, data.v_body[shape.body]));
     Vec3 lo, hi;
     WorldAabb(shape, X_WS, &lo, &hi);
+    // Cull by the terrain's highest point (one comparison: most shapes, most steps), first with
+    // the largest margin any speed gives (the thighs and the base over flat ground: no speed
+    // needed), then by the exact terrain maximum under the footprint.
+    if (lo.z() > terrain.max_height() + model.options.contact_margin + kMaxSpeculativeTravel) {
+      continue;
+    }
+    const double margin = ShapeMargin(model, ShapeSpeed(shape, data.v_body[shape.body]));
+    if (lo.z() > terrain.max_height() + margin) continue;
     lo.head<2>().array() -= margin;
     hi.head<2>().array() += margin;
-    // Cull by the terrain's highest point (one comparison: most shapes, most steps), then by the
-    // exact terrain maximum under the footprint.
-    if (lo.z() > terrain.max_height() + margin) continue;
     const double z_top = terrain.MaxHeight(lo.x(), lo.y(), hi.x(), hi.y());
     if (lo.z() > z_top + margin) continue;
     if (shape.type == CollisionShape::Type::kCapsule) {
