@@ -1,5 +1,6 @@
 #include "engine/arrow_factor.h"
 
+#include "engine/cholesky6.h"
 #include "engine/leg_lanes.h"
 
 namespace springbok::engine {
@@ -53,9 +54,14 @@ bool FactorMassMatrix(const MatV& M, const VecJ& joint_diag, ArrowFactor* factor
     factor->D_inv[l] = lanes::Lane(D_inv, l);
     for (int r = 0; r < 6; ++r) factor->B_D_inv[l].row(r) = lanes::Lane(BD[r], l).transpose();
   }
-  factor->schur.compute(S);
-  factor->schur_inv_diag = factor->schur.matrixLLT().diagonal().cwiseInverse();
-  return factor->schur.info() == Eigen::Success;
+  // The fixed-size factorisation (engine/cholesky6.h; Eigen's LLT<Mat6> ran its general
+  // unblocked kernel, 2 % of the flat bench's step). S is positive definite iff every pivot is.
+  factor->schur_L = Cholesky6(S);
+  for (int i = 0; i < 6; ++i) {
+    if (!(factor->schur_L(i, i) > 0.0)) return false;
+    factor->schur_inv_diag[i] = 1.0 / factor->schur_L(i, i);
+  }
+  return true;
 }
 
 VecV SolveMassMatrix(const ArrowFactor& factor, const VecV& r) {
@@ -67,7 +73,7 @@ VecV SolveMassMatrix(const ArrowFactor& factor, const VecV& r) {
   }
   // z = L^-1 rb by forward substitution, with the reciprocal diagonal (Eigen's LLT solve divides;
   // this is on every step's path several times).
-  const Mat6& L = factor.schur.matrixLLT();  // L in its lower triangle
+  const Mat6& L = factor.schur_L;  // L in its lower triangle
   const Vec6& inv = factor.schur_inv_diag;
   for (int i = 0; i < 6; ++i) {
     double y = rb[i];
@@ -80,7 +86,7 @@ VecV SolveMassMatrix(const ArrowFactor& factor, const VecV& r) {
 VecV SolveMassMatrixFromForward(const ArrowFactor& factor, const Vec6& z,
                                 const std::array<Vec3, kNumLegs>& r_legs) {
   // x_b = S^-1 (r_b - sum_l B_l D_l^-1 r_l) = L^-T z by back substitution.
-  const Mat6& L = factor.schur.matrixLLT();
+  const Mat6& L = factor.schur_L;
   const Vec6& inv = factor.schur_inv_diag;
   VecV x;
   for (int i = 5; i >= 0; --i) {

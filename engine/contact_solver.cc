@@ -38,10 +38,10 @@ void FinishBlock(const ArrowFactor& factor, const VecV& v_free, ConstraintBlock*
     blk->K.setZero();
   }
   // W = L^-1 Y^T by forward substitution (fixed size; Eigen's triangular solve dispatches to its
-  // general blocked kernel here). The lower triangle of matrixLLT() is L.
+  // general blocked kernel here). L: factor.schur_L, lower triangle.
   // Built transposed in a local (its columns, W's rows, are contiguous) and stored once: writing
   // W's strided rows and reading them back stalled on store forwarding (3 % of the flat bench).
-  const Mat6& L = factor.schur.matrixLLT();
+  const Mat6& L = factor.schur_L;
   Mat36 Wt;
   for (int r = 0; r < 6; ++r) {
     Vec3 row = Y.col(r);

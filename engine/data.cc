@@ -34,6 +34,7 @@ Data::Data(const Model& model)
     factor.D_inv[l].setIdentity();
     factor.B_D_inv[l].setZero();
   }
+  factor.schur_L.setIdentity();
   factor.schur_inv_diag.setOnes();
 }
 

@@ -22,8 +22,8 @@ namespace springbok::engine {
 struct ArrowFactor {
   std::array<Mat3, kNumLegs> D_inv;                           // D_l^-1
   std::array<Eigen::Matrix<double, 6, 3>, kNumLegs> B_D_inv;  // B_l D_l^-1
-  Eigen::LLT<Mat6> schur;                                     // Cholesky of S
-  Vec6 schur_inv_diag;  // 1 / L_ii of its factor L (for forward substitutions)
+  Mat6 schur_L;         // the Cholesky factor of S = L L^T, in its lower triangle (Cholesky6)
+  Vec6 schur_inv_diag;  // 1 / L_ii (for forward substitutions)
 };
 
 /// Aligned to a cache line: with -march=native, Eigen's vectorised kernels on fixed-size members
