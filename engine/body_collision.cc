@@ -542,8 +542,11 @@ constexpr int kMaxCapsuleMinima = 16;
 // Ends of line contacts along planar faces kept (FaceBoundary), the first ones found.
 constexpr int kMaxFaceBoundaries = 4;
 // Each candidate's sphere may add the other terrain features within reach (CollideCapsule).
+// A fast capsule's scan samples within the margin (CollideCapsule) are candidates too, the first
+// kMaxFastSamples of them along the segment (a shank has at most 5 inner samples on 10 cm cells).
+constexpr int kMaxFastSamples = 16;
 constexpr int kMaxCapsulePoints =
-    (kMaxCapsuleMinima + 2 + kMaxFaceBoundaries) * kMaxFeatureContacts;
+    (kMaxCapsuleMinima + 2 + kMaxFaceBoundaries) * kMaxFeatureContacts + kMaxFastSamples;
 // A line contact: a capsule within this |n . axis| of parallel to a planar face (about 17
 // degrees), and the boundary of its patch located to this length along the segment (m).
 constexpr double kLineContactAxial = 0.3;
@@ -763,7 +766,7 @@ CapsuleSample FaceBoundary(const CapsuleSegment& seg, double length, CapsuleSamp
 }
 
 // A contact candidate of a capsule.
-// No default member initialisers: CollideCapsule's buffer of kMaxCapsulePoints (4 KB) is only
+// No default member initialisers: CollideCapsule's buffer of kMaxCapsulePoints (5 KB) is only
 // read where written, and initialising it took 1 % of the rough bench's step.
 struct CapsulePoint {
   double t;      // along the segment
@@ -881,6 +884,7 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
     const auto t_at = [&](int k) {
       return k == intervals ? 1.0 : static_cast<double>(k) / intervals;
     };
+    int fast_samples = 0;
     for (int c0 = 0; c0 < intervals; c0 += kChunkIntervals) {
       const int c1 = std::min(intervals, c0 + kChunkIntervals);
       const Vec3 p0 = seg.a + t_at(c0) * seg.ab, p1 = seg.a + t_at(c1) * seg.ab;
@@ -897,7 +901,10 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
       }
       for (int k = have_previous ? c0 + 1 : c0; k <= c1; ++k) {
         const CapsuleSample s = seg.At(t_at(k));
-        if (fast && s.g < margin && k != 0 && k != intervals) add_candidate(s);  // ends: below
+        if (fast && s.g < margin && k != 0 && k != intervals && fast_samples < kMaxFastSamples) {
+          add_candidate(s);  // the ends: below, with their other features
+          ++fast_samples;
+        }
         if (have_previous) {
           scan.Interval(previous, s, kMaxSplits);
           face_boundary(previous, s);

@@ -597,6 +597,37 @@ TEST(BodyCollisionTest, ShapesHighAboveTheTerrainAreCulledWithoutAllocating) {
   EXPECT_GT(contacts.count, 0);
 }
 
+// A fast capsule's scan samples within its margin are contact candidates (CollideCapsule): a 1 m
+// capsule lying 2.5 cm above a wavy grid of 1 cm cells, falling at 10 m/s (margin 8 cm), has 199
+// inner samples within it. The candidate buffer keeps the first kMaxFastSamples; before that cap
+// the samples ran past it (AddressSanitizer: stack-buffer-overflow in CollideCapsule).
+TEST(BodyCollisionTest, FastLongCapsuleOnAFineGridGetsWellFormedGapContacts) {
+  const Heightfield terrain = Grid(
+      301, 0.01, [](double x, double y) { return 0.005 * std::sin(37.0 * x) * std::cos(23.0 * y); },
+      Interpolation::kSmooth);
+  const Model model = ModelWith({Capsule(0.02, 0.5, Pose(RotY(M_PI / 2), Vec3::Zero()))});
+  Data data(model);
+  data.X_WB[0] = Pose(Mat3::Identity(), Vec3(0.0, 0.0, 0.045));
+  data.v_body[0].lin = Vec3(0.0, 0.0, -10.0);
+  data.v_body[0].ang.setZero();
+  const double margin = ShapeMargin(model, 10.0);
+  ASSERT_GT(margin - model.options.contact_margin, 0.02);  // fast: travel beyond the radius
+  ContactSet contacts;
+  contacts.Clear();
+  testing::AllocationScope scope;
+  CollideBodies(model, terrain, data, &contacts);
+  EXPECT_EQ(scope.Count(), 0);
+  ASSERT_GT(contacts.count, 0);
+  EXPECT_LE(contacts.count, kMaxContactsPerShape);
+  for (int k = 0; k < contacts.count; ++k) {
+    const Contact& c = contacts.contacts[k];
+    // Gaps only: the capsule's lowest point is 2.5 cm above the ground, which reaches 5 mm.
+    EXPECT_LT(c.depth, -0.019);
+    EXPECT_GT(c.depth, -margin);
+    EXPECT_NEAR(c.n_W.norm(), 1.0, 1e-12);
+  }
+}
+
 TEST(BodyCollisionTest, TiltedPlaneGivesThePlaneNormalAndDepth) {
   const double a = 0.2, b = -0.1, sink = 0.004;
   // z = a x + b y: bilinear cells of a linear field are exact planes.
