@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -31,9 +32,9 @@ VecQ Retract(const Model& model, const VecQ& q, const VecV& v_in, double h) {
   return d.q;
 }
 
-// lanes::SinCos within 3e-16 of std::sin and std::cos (correctly rounded in glibc, so within
-// half an ulp of the truth) over the whole range it computes itself, at the quadrant boundaries
-// k pi / 4 (and their neighbours) where its reduction switches, and exactly std's beyond it.
+// lanes::SinCos within 3e-16 of std::sin and std::cos (glibc's are within an ulp of the truth)
+// over the whole range it computes itself, at the quadrant boundaries k pi / 4 (and their
+// neighbours) where its reduction switches, and exactly std's beyond it.
 TEST(KinematicsTest, LaneSinCosMatchesTheStandardLibrary) {
   using lanes::Lanes;
   double worst = 0.0;
