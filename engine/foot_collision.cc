@@ -572,7 +572,91 @@ struct FeatureSink {
   }
 };
 
+// Clips the parameter range [*t0, *t1] of a + t d to the slab lo <= a + t d <= hi; false when
+// nothing is left. inv_d: 1 / d (unused for d = 0, where a decides).
+bool ClipToSlab(double a, double d, double inv_d, double lo, double hi, double* t0, double* t1) {
+  if (d == 0.0) return a >= lo && a <= hi;
+  double ta = (lo - a) * inv_d, tb = (hi - a) * inv_d;
+  if (ta > tb) std::swap(ta, tb);
+  *t0 = std::max(*t0, ta);
+  *t1 = std::min(*t1, tb);
+  return *t0 <= *t1;
+}
+
+// The parameters t in [t0, t1] where a linear function with values e0, e1 at the ends is at most
+// `limit`, as [*lo, *hi]; false when there are none.
+bool AtMost(double t0, double t1, double e0, double e1, double limit, double* lo, double* hi) {
+  if (e0 > limit && e1 > limit) return false;
+  *lo = t0;
+  *hi = t1;
+  if (e0 > limit) {
+    *lo = t0 + (limit - e0) / (e1 - e0) * (t1 - t0);
+  } else if (e1 > limit) {
+    *hi = t0 + (limit - e0) / (e1 - e0) * (t1 - t0);
+  }
+  return true;
+}
+
 }  // namespace
+
+bool SegmentClearOfTerrain(const Heightfield& terrain, const Vec3& a_W, const Vec3& b_W,
+                           double radius) {
+  if (!a_W.allFinite() || !b_W.allFinite() || !(radius >= 0.0)) return false;
+  const double h = terrain.cell_size(), inv_h = 1.0 / h;
+  // In metres from vertex (0, 0).
+  const double ax = a_W.x() - terrain.origin().x(), ay = a_W.y() - terrain.origin().y();
+  const Vec3 d = b_W - a_W;
+  const double fi0 = std::floor((ax + std::min(d.x(), 0.0) - radius) * inv_h);
+  const double fi1 = std::floor((ax + std::max(d.x(), 0.0) + radius) * inv_h);
+  const double fj0 = std::floor((ay + std::min(d.y(), 0.0) - radius) * inv_h);
+  const double fj1 = std::floor((ay + std::max(d.y(), 0.0) + radius) * inv_h);
+  // Far beyond the grid the cell indices would not fit an int: no certificate there.
+  constexpr double kIndexLimit = 1e9;
+  if (!(std::abs(fi0) < kIndexLimit && std::abs(fi1) < kIndexLimit && std::abs(fj0) < kIndexLimit &&
+        std::abs(fj1) < kIndexLimit) ||
+      (fi1 - fi0 + 1.0) * (fj1 - fj0 + 1.0) > kMaxClearanceCells) {
+    return false;
+  }
+  const int i0 = static_cast<int>(fi0), i1 = static_cast<int>(fi1);
+  const int j0 = static_cast<int>(fj0), j1 = static_cast<int>(fj1);
+  const double inv_dx = d.x() != 0.0 ? 1.0 / d.x() : 0.0;
+  const double inv_dy = d.y() != 0.0 ? 1.0 / d.y() : 0.0;
+  for (int j = j0; j <= j1; ++j) {
+    // The part of the segment within the radius of cell row j (its squares grown by it).
+    double ty0 = 0.0, ty1 = 1.0;
+    if (!ClipToSlab(ay, d.y(), inv_dy, j * h - radius, (j + 1) * h + radius, &ty0, &ty1)) continue;
+    for (int i = i0; i <= i1; ++i) {
+      double t0 = ty0, t1 = ty1;
+      if (!ClipToSlab(ax, d.x(), inv_dx, i * h - radius, (i + 1) * h + radius, &t0, &t1)) continue;
+      const CellSurface s = SurfaceOf(terrain, i, j);
+      const double z0 = a_W.z() + t0 * d.z(), z1 = a_W.z() + t1 * d.z();
+      const double z_hi = std::max(std::max(s.z00, s.z10), std::max(s.z01, s.z11));
+      if (std::min(z0, z1) - z_hi > radius) continue;  // above the cell's highest corner
+      if (s.flat) return false;                        // that was the plane of its top
+      // The two planes z = c + gx X + gy Y (cell-local metres X, Y) through the diagonal along
+      // which the patch is convex (header): through corners 00, 10, 11 and 00, 01, 11 when the
+      // twist is >= 0, else through 00, 10, 01 and 10, 01, 11.
+      const bool rising = s.z11 - s.z10 - s.z01 + s.z00 >= 0.0;
+      const double ca = s.z00, cb = rising ? s.z00 : s.z01 + s.z10 - s.z11;
+      const double gxa = (s.z10 - s.z00) * inv_h,
+                   gya = (rising ? s.z11 - s.z10 : s.z01 - s.z00) * inv_h;
+      const double gxb = (s.z11 - s.z01) * inv_h;
+      const double gyb = (rising ? s.z01 - s.z00 : s.z11 - s.z10) * inv_h;
+      const double X0 = ax + t0 * d.x() - i * h, Y0 = ay + t0 * d.y() - j * h;
+      const double X1 = ax + t1 * d.x() - i * h, Y1 = ay + t1 * d.y() - j * h;
+      // Heights above each plane, against the radius scaled to a perpendicular clearance.
+      double lo_a, hi_a, lo_b, hi_b;
+      if (!AtMost(t0, t1, z0 - (ca + gxa * X0 + gya * Y0), z1 - (ca + gxa * X1 + gya * Y1),
+                  radius * std::sqrt(1.0 + gxa * gxa + gya * gya), &lo_a, &hi_a) ||
+          !AtMost(t0, t1, z0 - (cb + gxb * X0 + gyb * Y0), z1 - (cb + gxb * X1 + gyb * Y1),
+                  radius * std::sqrt(1.0 + gxb * gxb + gyb * gyb), &lo_b, &hi_b)) {
+        continue;
+      }
+      if (std::max(lo_a, lo_b) <= std::min(hi_a, hi_b)) return false;
+    }
+  }
+  return true;
+}
 
 TerrainProximity NearestTerrainPoint(const Heightfield& terrain, const Vec3& p_W,
                                      double max_distance) {

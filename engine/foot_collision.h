@@ -67,6 +67,24 @@ struct TerrainProximity {
 TerrainProximity NearestTerrainPoint(const terrains::Heightfield& terrain, const Vec3& p_W,
                                      double max_distance);
 
+/// Whether no point of the terrain (the solid S of the file comment) lies within `radius` [m] of
+/// the segment from a_W to b_W [m, W]: a certificate, one-sided. true proves that the segment's
+/// swept sphere of that radius is clear of S; false means only that the bound below could not
+/// prove it. Per cell whose square, grown by the radius, the segment crosses: a blocky column
+/// lies under the plane of its top, and a bilinear patch z = f(u, w) (u, w in [0, 1] across the
+/// cell) under both planes through three of its corners that contain the diagonal along which f
+/// is convex, i.e. below its chord (with D = z11 - z10 - z01 + z00 the twist, f minus such a
+/// plane is -|D| times u (1 - w), w (1 - u), u w or (1 - u)(1 - w): <= 0 over the whole cell, 0
+/// at the corners and along the edges, -|D| / 4 at the centre). Each point of the segment over
+/// that grown square must clear one of the planes by more than the radius, perpendicularly.
+/// false for a non-finite end point or radius, or a segment over more than kMaxClearanceCells
+/// cells. Cost: a few tens of flops per cell. Never allocates.
+bool SegmentClearOfTerrain(const terrains::Heightfield& terrain, const Vec3& a_W, const Vec3& b_W,
+                           double radius);
+
+/// SegmentClearOfTerrain's limit on the cells it visits.
+inline constexpr int kMaxClearanceCells = 16;
+
 /// Most contacts one foot gets (file comment).
 inline constexpr int kMaxFeatureContacts = kMaxFootContacts;
 

@@ -460,6 +460,99 @@ TEST(FootCollisionNearest, FeaturePointsStartWithTheNearestAndLieOnTheSurface) {
   EXPECT_GT(multiple, 20);
 }
 
+// SegmentClearOfTerrain against two independent checks, on generated terrains of every kind (0.1
+// and 0.05 m cells) and random segments near the ground, some beyond the grid's edge: where it
+// certifies a segment clear, NearestTerrainPoint at 201 points along it finds the terrain
+// farther than the radius, and no point of the swept sphere sampled at random is inside the solid
+// (Height() alone). And it is not vacuous: it certifies most segments that clear the terrain by
+// 2 cm or more.
+TEST(SegmentClearance, CertifiedSegmentsClearTheTerrain) {
+  using terrains::TerrainType;
+  std::mt19937_64 rng(23);
+  int certified = 0, clear_by_2cm = 0, certified_by_2cm = 0;
+  for (const double cell : {0.1, 0.05}) {
+    for (const TerrainType type :
+         {TerrainType::kRough, TerrainType::kHills, TerrainType::kStairsUp,
+          TerrainType::kSteppingStones, TerrainType::kObstacles, TerrainType::kSlopeUp}) {
+      terrains::GeneratorParams params;
+      params.size_x = params.size_y = 3.0;
+      params.cell_size = cell;
+      params.difficulty = 1.0;
+      params.seed = 8;
+      const Heightfield terrain = terrains::Generate(type, params);
+      std::uniform_real_distribution<double> uxy(-0.3, 3.3), uz(0.0, 0.12), ulen(0.0, 0.3);
+      std::uniform_real_distribution<double> ur(0.005, 0.05), unit(-1.0, 1.0);
+      for (int k = 0; k < 400; ++k) {
+        const double x = uxy(rng), y = uxy(rng);
+        const Vec3 mid(x, y, terrain.Height(x, y) + uz(rng));
+        const Vec3 half = 0.5 * ulen(rng) * Vec3(unit(rng), unit(rng), unit(rng)).normalized();
+        const Vec3 a = mid - half, b = mid + half;
+        const double radius = ur(rng);
+        double nearest = std::numeric_limits<double>::infinity();
+        for (int m = 0; m <= 200; ++m) {
+          const Vec3 p = a + (m / 200.0) * (b - a);
+          nearest = std::min(nearest, NearestTerrainPoint(terrain, p, radius + 0.05).distance);
+        }
+        const bool clear = SegmentClearOfTerrain(terrain, a, b, radius);
+        SCOPED_TRACE(::testing::Message() << terrains::TerrainTypeName(type) << " cell " << cell
+                                          << " a = " << a.transpose() << " b = " << b.transpose()
+                                          << " radius " << radius << " nearest " << nearest);
+        if (nearest > radius + 0.02) {
+          ++clear_by_2cm;
+          certified_by_2cm += clear;
+        }
+        if (!clear) continue;
+        ++certified;
+        ASSERT_GT(nearest, radius - 1e-12);
+        for (int m = 0; m < 200; ++m) {
+          Vec3 u(unit(rng), unit(rng), unit(rng));
+          if (u.squaredNorm() > 1.0) continue;
+          const Vec3 p = a + std::uniform_real_distribution<double>(0.0, 1.0)(rng) * (b - a) +
+                         radius * (1.0 - 1e-9) * u;
+          ASSERT_FALSE(Inside(terrain, p)) << "p = " << p.transpose();
+        }
+      }
+    }
+  }
+  EXPECT_GT(certified, 1000);
+  EXPECT_GT(certified_by_2cm, 0.8 * clear_by_2cm) << certified_by_2cm << " of " << clear_by_2cm;
+}
+
+// Where the terrain is a plane (a tilted smooth one, a blocky top) the certificate is exact: a
+// segment parallel to it at a perpendicular clearance a hair above the radius is clear, a hair
+// below is not. Non-finite points and segments over too many cells get no certificate.
+TEST(SegmentClearance, ExactOverPlanesAndRefusesWhatItCannotBound) {
+  const Heightfield tilted = FieldOf(
+      21, 21, 0.1, Eigen::Vector2d::Zero(), [](double x, double y) { return 0.3 * x - 0.2 * y; },
+      Interpolation::kSmooth);
+  const Vec3 n = Vec3(-0.3, 0.2, 1.0).normalized();
+  const Vec3 along = Vec3(1.0, 0.0, 0.3).normalized();
+  const Vec3 on(1.03, 0.97, 0.3 * 1.03 - 0.2 * 0.97);
+  constexpr double kRadius = 0.03;
+  for (const double scale : {1.0 + 1e-9, 1.0 - 1e-9}) {
+    const Vec3 a = on + scale * kRadius * n, b = a + 0.12 * along;
+    EXPECT_EQ(SegmentClearOfTerrain(tilted, a, b, kRadius), scale > 1.0) << scale;
+    EXPECT_EQ(SegmentClearOfTerrain(tilted, a, a, kRadius), scale > 1.0) << scale;  // a point
+  }
+  const Heightfield block = BlockyStep();
+  for (const double scale : {1.0 + 1e-9, 1.0 - 1e-9}) {
+    const Vec3 a(0.3, 0.4, kRadius * scale), b(0.5, 0.6, kRadius * scale);  // over the floor
+    EXPECT_EQ(SegmentClearOfTerrain(block, a, b, kRadius), scale > 1.0) << scale;
+  }
+  // Beside the riser (x = 1), below the step's top: 2 cm from it is within the radius, 4 cm is
+  // clear; far above it, any segment is.
+  EXPECT_FALSE(SegmentClearOfTerrain(block, Vec3(0.98, 0.5, 0.1), Vec3(0.98, 0.6, 0.1), 0.03));
+  EXPECT_TRUE(SegmentClearOfTerrain(block, Vec3(0.96, 0.5, 0.1), Vec3(0.96, 0.6, 0.1), 0.03));
+  EXPECT_TRUE(SegmentClearOfTerrain(block, Vec3(0.96, 0.5, 0.2), Vec3(1.2, 0.6, 0.2), 0.03));
+  const double nan = std::nan("");
+  EXPECT_FALSE(SegmentClearOfTerrain(block, Vec3(nan, 0.5, 1.0), Vec3(0.5, 0.5, 1.0), 0.03));
+  EXPECT_FALSE(SegmentClearOfTerrain(block, Vec3(0.5, 0.5, 1.0), Vec3(0.5, 0.5, 1.0), nan));
+  EXPECT_FALSE(SegmentClearOfTerrain(block, Vec3(1e300, 0.5, 1.0), Vec3(1e300, 0.5, 1.0), 0.03));
+  // 1 m over 0.1 m cells: more than kMaxClearanceCells, although far above everything.
+  EXPECT_FALSE(SegmentClearOfTerrain(block, Vec3(0.2, 0.5, 5.0), Vec3(1.2, 0.5, 5.0), 0.03));
+  EXPECT_TRUE(SegmentClearOfTerrain(block, Vec3(0.2, 0.5, 5.0), Vec3(0.3, 0.5, 5.0), 0.03));
+}
+
 TEST_F(FootCollisionTest, BeyondTheGridTheBorderContinues) {
   // A slope along y only: clamping in x continues the same plane past the x edges.
   constexpr double kSlope = 0.2;
