@@ -24,6 +24,7 @@ constexpr int kMaxNewtonIterations = 20;
 constexpr int kMaxHalvings = 12;
 constexpr double kNewtonTolerance = 1e-7;
 constexpr double kLocalStep = 1e-7;
+static_assert(kLocalStep >= kNewtonTolerance, "NewtonNearest takes a converged step untested");
 // A patch is treated as convex for a query point when |z_XY| * max|z - q_z| stays below this
 // (f is then strictly convex over the searched box, see NewtonNearest).
 constexpr double kConvexityLimit = 0.9;
@@ -159,19 +160,25 @@ void NewtonNearest(const Bilinear& s, const Box& box, const Vec3& q, double* X_o
       dx = (hxy * gy - hyy * gx) / det;
       dy = (hxy * gx - hxx * gy) / det;
     }
+    // A full step below the tolerance is the last: taken without evaluating f (as the loop below
+    // would take it, without the decrease test).
+    double Xn = std::clamp(X + dx, box.x0, box.x1), Yn = std::clamp(Y + dy, box.y0, box.y1);
+    if (std::abs(Xn - X) + std::abs(Yn - Y) < kNewtonTolerance) {
+      X = Xn;
+      Y = Yn;
+      break;
+    }
+    double fn = Dist2(s, q, Xn, Yn);
+    bool accepted = fn <= f;
     double alpha = 1.0;
-    bool accepted = false;
-    double Xn = X, Yn = Y, fn = f;
-    for (int k = 0; k < kMaxHalvings; ++k, alpha *= 0.5) {
+    for (int k = 1; k < kMaxHalvings && !accepted; ++k) {
+      alpha *= 0.5;
       Xn = std::clamp(X + alpha * dx, box.x0, box.x1);
       Yn = std::clamp(Y + alpha * dy, box.y0, box.y1);
       fn = Dist2(s, q, Xn, Yn);
       // Near the minimum f changes below its rounding: take the (quadratically converging)
       // Newton step without the decrease test.
-      if (fn <= f || std::abs(Xn - X) + std::abs(Yn - Y) < kLocalStep) {
-        accepted = true;
-        break;
-      }
+      accepted = fn <= f || std::abs(Xn - X) + std::abs(Yn - Y) < kLocalStep;
     }
     if (!accepted) break;
     const double step = std::abs(Xn - X) + std::abs(Yn - Y);
