@@ -45,6 +45,9 @@ constexpr double kOnFeatureTolerance = 1e-9;
 // Feature points collected per query before the selection (the farthest dropped beyond): a
 // window of 3 x 3 cells has 9 tops and 12 walls.
 constexpr int kMaxFeatureCandidates = 24;
+// SegmentClearOfTerrain: a cell whose planes cannot prove the segment clear is split into
+// quarters, at most this many times.
+constexpr int kClearanceHalvings = 1;
 // Two contacts of a foot whose normals are within 15 degrees are one constraint for the solver
 // (their sphere points are within 2 r sin 7.5 deg = 7.8 mm): the farther is dropped.
 constexpr double kDuplicateNormalCos = 0.9659258262890683;  // cos 15 deg
@@ -604,19 +607,79 @@ bool AtMost(double t0, double t1, double e0, double e1, double limit, double* lo
   return true;
 }
 
+// SegmentClearOfTerrain's segment a + t d, t in [0, 1], in metres from vertex (0, 0) (z
+// absolute), and the radius.
+struct ClearanceQuery {
+  double ax, ay, az;
+  Vec3 d;
+  double inv_dx, inv_dy;  // 1 / d.x, 1 / d.y (0 where those are 0)
+  double radius;
+};
+
+// Whether the part of the segment within the radius of the square [ox, ox + size] x [oy, oy +
+// size], grown by the radius, keeps more than the radius from the column under the bilinear
+// patch with corner heights z00, z10, z01, z11 over that square (SegmentClearOfTerrain's
+// bound); where the planes cannot prove it, each quarter of the square (a bilinear patch with a
+// quarter of the twist) is tried in turn, down to `depth` halvings.
+bool PatchClear(const ClearanceQuery& q, double ox, double oy, double size, double z00, double z10,
+                double z01, double z11, int depth) {
+  const double r = q.radius;
+  double t0 = 0.0, t1 = 1.0;
+  if (!ClipToSlab(q.ay, q.d.y(), q.inv_dy, oy - r, oy + size + r, &t0, &t1) ||
+      !ClipToSlab(q.ax, q.d.x(), q.inv_dx, ox - r, ox + size + r, &t0, &t1)) {
+    return true;
+  }
+  const double z0 = q.az + t0 * q.d.z(), z1 = q.az + t1 * q.d.z();
+  const double z_hi = std::max(std::max(z00, z10), std::max(z01, z11));
+  if (std::min(z0, z1) - z_hi > r) return true;              // above the highest corner
+  if (z00 == z10 && z00 == z01 && z00 == z11) return false;  // that was the plane of its top
+  // The two planes z = c + gx X + gy Y (X, Y from the square's corner) through the diagonal
+  // along which the patch is convex (header): through corners 00, 10, 11 and 00, 01, 11 when
+  // the twist is >= 0, else through 00, 10, 01 and 10, 01, 11.
+  const double inv_size = 1.0 / size;
+  const bool rising = z11 - z10 - z01 + z00 >= 0.0;
+  const double ca = z00, cb = rising ? z00 : z01 + z10 - z11;
+  const double gxa = (z10 - z00) * inv_size, gya = (rising ? z11 - z10 : z01 - z00) * inv_size;
+  const double gxb = (z11 - z01) * inv_size, gyb = (rising ? z01 - z00 : z11 - z10) * inv_size;
+  const double X0 = q.ax + t0 * q.d.x() - ox, Y0 = q.ay + t0 * q.d.y() - oy;
+  const double X1 = q.ax + t1 * q.d.x() - ox, Y1 = q.ay + t1 * q.d.y() - oy;
+  // Heights above each plane, against the radius scaled to a perpendicular clearance: the
+  // parameters where each plane fails to clear it are an interval; the part clears if they do not
+  // meet.
+  double lo_a, hi_a, lo_b, hi_b;
+  if (!AtMost(t0, t1, z0 - (ca + gxa * X0 + gya * Y0), z1 - (ca + gxa * X1 + gya * Y1),
+              r * std::sqrt(1.0 + gxa * gxa + gya * gya), &lo_a, &hi_a) ||
+      !AtMost(t0, t1, z0 - (cb + gxb * X0 + gyb * Y0), z1 - (cb + gxb * X1 + gyb * Y1),
+              r * std::sqrt(1.0 + gxb * gxb + gyb * gyb), &lo_b, &hi_b) ||
+      std::max(lo_a, lo_b) > std::min(hi_a, hi_b)) {
+    return true;
+  }
+  if (depth == 0) return false;
+  // The quarters: the patch's heights at the edges' midpoints and the centre.
+  const double half = 0.5 * size;
+  const double zb = 0.5 * (z00 + z10), zt = 0.5 * (z01 + z11);  // bottom, top edge
+  const double zl = 0.5 * (z00 + z01), zr = 0.5 * (z10 + z11);  // left, right edge
+  const double zc = 0.5 * (zb + zt);
+  return PatchClear(q, ox, oy, half, z00, zb, zl, zc, depth - 1) &&
+         PatchClear(q, ox + half, oy, half, zb, z10, zc, zr, depth - 1) &&
+         PatchClear(q, ox, oy + half, half, zl, zc, z01, zt, depth - 1) &&
+         PatchClear(q, ox + half, oy + half, half, zc, zr, zt, z11, depth - 1);
+}
+
 }  // namespace
 
 bool SegmentClearOfTerrain(const Heightfield& terrain, const Vec3& a_W, const Vec3& b_W,
                            double radius) {
   if (!a_W.allFinite() || !b_W.allFinite() || !(radius >= 0.0)) return false;
   const double h = terrain.cell_size(), inv_h = 1.0 / h;
-  // In metres from vertex (0, 0).
-  const double ax = a_W.x() - terrain.origin().x(), ay = a_W.y() - terrain.origin().y();
   const Vec3 d = b_W - a_W;
-  const double fi0 = std::floor((ax + std::min(d.x(), 0.0) - radius) * inv_h);
-  const double fi1 = std::floor((ax + std::max(d.x(), 0.0) + radius) * inv_h);
-  const double fj0 = std::floor((ay + std::min(d.y(), 0.0) - radius) * inv_h);
-  const double fj1 = std::floor((ay + std::max(d.y(), 0.0) + radius) * inv_h);
+  const ClearanceQuery q{
+      a_W.x() - terrain.origin().x(),   a_W.y() - terrain.origin().y(),   a_W.z(), d,
+      d.x() != 0.0 ? 1.0 / d.x() : 0.0, d.y() != 0.0 ? 1.0 / d.y() : 0.0, radius};
+  const double fi0 = std::floor((q.ax + std::min(d.x(), 0.0) - radius) * inv_h);
+  const double fi1 = std::floor((q.ax + std::max(d.x(), 0.0) + radius) * inv_h);
+  const double fj0 = std::floor((q.ay + std::min(d.y(), 0.0) - radius) * inv_h);
+  const double fj1 = std::floor((q.ay + std::max(d.y(), 0.0) + radius) * inv_h);
   // Far beyond the grid the cell indices would not fit an int: no certificate there.
   constexpr double kIndexLimit = 1e9;
   if (!(std::abs(fi0) < kIndexLimit && std::abs(fi1) < kIndexLimit && std::abs(fj0) < kIndexLimit &&
@@ -624,42 +687,12 @@ bool SegmentClearOfTerrain(const Heightfield& terrain, const Vec3& a_W, const Ve
       (fi1 - fi0 + 1.0) * (fj1 - fj0 + 1.0) > kMaxClearanceCells) {
     return false;
   }
-  const int i0 = static_cast<int>(fi0), i1 = static_cast<int>(fi1);
-  const int j0 = static_cast<int>(fj0), j1 = static_cast<int>(fj1);
-  const double inv_dx = d.x() != 0.0 ? 1.0 / d.x() : 0.0;
-  const double inv_dy = d.y() != 0.0 ? 1.0 / d.y() : 0.0;
-  for (int j = j0; j <= j1; ++j) {
-    // The part of the segment within the radius of cell row j (its squares grown by it).
-    double ty0 = 0.0, ty1 = 1.0;
-    if (!ClipToSlab(ay, d.y(), inv_dy, j * h - radius, (j + 1) * h + radius, &ty0, &ty1)) continue;
-    for (int i = i0; i <= i1; ++i) {
-      double t0 = ty0, t1 = ty1;
-      if (!ClipToSlab(ax, d.x(), inv_dx, i * h - radius, (i + 1) * h + radius, &t0, &t1)) continue;
+  for (int j = static_cast<int>(fj0); j <= static_cast<int>(fj1); ++j) {
+    for (int i = static_cast<int>(fi0); i <= static_cast<int>(fi1); ++i) {
       const CellSurface s = SurfaceOf(terrain, i, j);
-      const double z0 = a_W.z() + t0 * d.z(), z1 = a_W.z() + t1 * d.z();
-      const double z_hi = std::max(std::max(s.z00, s.z10), std::max(s.z01, s.z11));
-      if (std::min(z0, z1) - z_hi > radius) continue;  // above the cell's highest corner
-      if (s.flat) return false;                        // that was the plane of its top
-      // The two planes z = c + gx X + gy Y (cell-local metres X, Y) through the diagonal along
-      // which the patch is convex (header): through corners 00, 10, 11 and 00, 01, 11 when the
-      // twist is >= 0, else through 00, 10, 01 and 10, 01, 11.
-      const bool rising = s.z11 - s.z10 - s.z01 + s.z00 >= 0.0;
-      const double ca = s.z00, cb = rising ? s.z00 : s.z01 + s.z10 - s.z11;
-      const double gxa = (s.z10 - s.z00) * inv_h,
-                   gya = (rising ? s.z11 - s.z10 : s.z01 - s.z00) * inv_h;
-      const double gxb = (s.z11 - s.z01) * inv_h;
-      const double gyb = (rising ? s.z01 - s.z00 : s.z11 - s.z10) * inv_h;
-      const double X0 = ax + t0 * d.x() - i * h, Y0 = ay + t0 * d.y() - j * h;
-      const double X1 = ax + t1 * d.x() - i * h, Y1 = ay + t1 * d.y() - j * h;
-      // Heights above each plane, against the radius scaled to a perpendicular clearance.
-      double lo_a, hi_a, lo_b, hi_b;
-      if (!AtMost(t0, t1, z0 - (ca + gxa * X0 + gya * Y0), z1 - (ca + gxa * X1 + gya * Y1),
-                  radius * std::sqrt(1.0 + gxa * gxa + gya * gya), &lo_a, &hi_a) ||
-          !AtMost(t0, t1, z0 - (cb + gxb * X0 + gyb * Y0), z1 - (cb + gxb * X1 + gyb * Y1),
-                  radius * std::sqrt(1.0 + gxb * gxb + gyb * gyb), &lo_b, &hi_b)) {
-        continue;
+      if (!PatchClear(q, i * h, j * h, h, s.z00, s.z10, s.z01, s.z11, kClearanceHalvings)) {
+        return false;
       }
-      if (std::max(lo_a, lo_b) <= std::min(hi_a, hi_b)) return false;
     }
   }
   return true;

@@ -76,9 +76,11 @@ TerrainProximity NearestTerrainPoint(const terrains::Heightfield& terrain, const
 /// is convex, i.e. below its chord (with D = z11 - z10 - z01 + z00 the twist, f minus such a
 /// plane is -|D| times u (1 - w), w (1 - u), u w or (1 - u)(1 - w): <= 0 over the whole cell, 0
 /// at the corners and along the edges, -|D| / 4 at the centre). Each point of the segment over
-/// that grown square must clear one of the planes by more than the radius, perpendicularly.
-/// false for a non-finite end point or radius, or a segment over more than kMaxClearanceCells
-/// cells. Cost: a few tens of flops per cell. Never allocates.
+/// that grown square must clear one of the planes by more than the radius, perpendicularly; where
+/// it does not, the cell's four quarters (bilinear patches with a quarter of the twist) are tried
+/// (one halving). false for a non-finite end point or radius, or a segment over more than
+/// kMaxClearanceCells cells. Exact to rounding (the quarters' corner heights are rounded
+/// averages). Cost: a few tens of flops per cell. Never allocates.
 bool SegmentClearOfTerrain(const terrains::Heightfield& terrain, const Vec3& a_W, const Vec3& b_W,
                            double radius);
 

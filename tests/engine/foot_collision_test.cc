@@ -468,7 +468,7 @@ TEST(FootCollisionNearest, FeaturePointsStartWithTheNearestAndLieOnTheSurface) {
 // 2 cm or more.
 TEST(SegmentClearance, CertifiedSegmentsClearTheTerrain) {
   using terrains::TerrainType;
-  std::mt19937_64 rng(23);
+  std::mt19937_64 rng(23), sphere_rng(29);  // the segments; the swept-sphere samples
   int certified = 0, clear_by_2cm = 0, certified_by_2cm = 0;
   for (const double cell : {0.1, 0.05}) {
     for (const TerrainType type :
@@ -505,9 +505,10 @@ TEST(SegmentClearance, CertifiedSegmentsClearTheTerrain) {
         ++certified;
         ASSERT_GT(nearest, radius - 1e-12);
         for (int m = 0; m < 200; ++m) {
-          Vec3 u(unit(rng), unit(rng), unit(rng));
+          Vec3 u(unit(sphere_rng), unit(sphere_rng), unit(sphere_rng));
           if (u.squaredNorm() > 1.0) continue;
-          const Vec3 p = a + std::uniform_real_distribution<double>(0.0, 1.0)(rng) * (b - a) +
+          const Vec3 p = a +
+                         std::uniform_real_distribution<double>(0.0, 1.0)(sphere_rng) * (b - a) +
                          radius * (1.0 - 1e-9) * u;
           ASSERT_FALSE(Inside(terrain, p)) << "p = " << p.transpose();
         }
