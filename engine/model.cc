@@ -22,11 +22,6 @@ double Model::TotalMass() const {
   return m;
 }
 
-double ShapeExtent(const CollisionShape& shape) {
-  return shape.type == CollisionShape::Type::kBox ? shape.half_extents.norm()
-                                                  : shape.half_length + shape.radius;
-}
-
 ReachBounds ComputeReachBounds(const Model& model) {
   std::array<double, kNumBodies> body_reach{};  // from the body's own origin
   for (const CollisionShape& shape : model.collision_shapes) {

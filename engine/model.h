@@ -110,8 +110,12 @@ struct Model {
 };
 
 /// Distance from a collision shape's origin to its farthest point (m): a box's half diagonal, a
-/// capsule's half length plus radius.
-double ShapeExtent(const CollisionShape& shape);
+/// capsule's half length plus radius. Inline: the body collision's cull takes it for every shape
+/// near the ground each step.
+inline double ShapeExtent(const CollisionShape& shape) {
+  return shape.type == CollisionShape::Type::kBox ? shape.half_extents.norm()
+                                                  : shape.half_length + shape.radius;
+}
 
 /// Upper bounds on lever arms over all configurations (m): `base`, on the distance from the base
 /// origin to any point of the robot's collision geometry (foot spheres and shapes); `joint[j]`,
