@@ -860,7 +860,9 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
   // contact and is not sampled (most of an upright shank), nor does one that
   // SegmentClearOfTerrain certifies clear by per-cell planes over the surface (most chunks of a
   // shank whose lower end hovers over rough ground, within the reach of the bumps around it:
-  // 9 % fewer ns per rough step, the same contacts). Then the minima and the ends (if
+  // about 10 % more rough steps per second, and no trajectory of the rough or stairs probes
+  // changed, though in principle the skipped samples could have shifted a neighbouring
+  // minimum's bracket). Then the minima and the ends (if
   // sampled) become contact candidates.
   if (!X_WS.p.allFinite() || !axis.allFinite()) return;
   MinimumScan scan(seg, length, margin);
