@@ -273,6 +273,45 @@ void BM_NearestTerrainPointRough(benchmark::State& state) {
 }
 BENCHMARK(BM_NearestTerrainPointRough);
 
+// The clearance certificate (SegmentClearOfTerrain) on the same terrain for a capsule chunk's
+// segment: 4 cm long in a random direction, its middle 2-8 cm above the surface, radius 3 cm
+// (a shank's 1.75 cm plus a margin). Counter `certified`: the share of queries it proved clear.
+void BM_SegmentClearanceRough(benchmark::State& state) {
+  terrains::GeneratorParams params;
+  params.difficulty = 1.0;
+  params.seed = 1;
+  const terrains::Heightfield terrain = terrains::Generate(terrains::TerrainType::kRough, params);
+  std::mt19937_64 rng(11);
+  const Eigen::Vector2d lo = terrain.origin().array() + 1.0;
+  const Eigen::Vector2d hi = terrain.far_corner().array() - 1.0;
+  std::uniform_real_distribution<double> ux(lo.x(), hi.x()), uy(lo.y(), hi.y()), uz(0.02, 0.08);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  constexpr double kRadius = 0.03;
+  struct Segment {
+    engine::Vec3 a, b;
+  };
+  std::vector<Segment> segments(256);
+  for (Segment& s : segments) {
+    engine::Vec3 mid(ux(rng), uy(rng), 0.0);
+    mid.z() = terrain.Height(mid.x(), mid.y()) + uz(rng);
+    const engine::Vec3 half = 0.02 * engine::Vec3(unit(rng), unit(rng), unit(rng)).normalized();
+    s = {mid - half, mid + half};
+  }
+  std::size_t k = 0;
+  std::int64_t certified = 0;
+  for (auto _ : state) {
+    const bool clear =
+        engine::SegmentClearOfTerrain(terrain, segments[k].a, segments[k].b, kRadius);
+    benchmark::DoNotOptimize(clear);
+    certified += clear;
+    k = (k + 1) % segments.size();
+  }
+  state.counters["certified"] =
+      benchmark::Counter(static_cast<double>(certified) / static_cast<double>(state.iterations()));
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_SegmentClearanceRough);
+
 }  // namespace
 }  // namespace springbok
 
