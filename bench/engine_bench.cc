@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cstdint>
 #include <memory>
 #include <random>
 #include <vector>
@@ -244,25 +245,38 @@ BENCHMARK_F(StandingFixture, BM_CollideFeetFlat)(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 
-// One signed-distance query (NearestTerrainPoint) on the rough terrain of the throughput
-// benchmark (difficulty 1: +-5 cm per 10 cm vertex), at 256 random points 0-6 cm above the
-// surface with a 5 cm search radius: what a capsule's sample or a box point costs (the capsules
-// of the rough throughput benchmark make about 11 such queries per step).
-void BM_NearestTerrainPointRough(benchmark::State& state) {
+// The rough terrain of the throughput benchmark (difficulty 1: +-5 cm per 10 cm vertex).
+terrains::Heightfield RoughBenchTerrain() {
   terrains::GeneratorParams params;
   params.difficulty = 1.0;
   params.seed = 1;
-  const terrains::Heightfield terrain = terrains::Generate(terrains::TerrainType::kRough, params);
-  std::mt19937_64 rng(7);
+  return terrains::Generate(terrains::TerrainType::kRough, params);
+}
+
+// n points at random over the terrain (at least 1 m inside its edges), each z_lo to z_hi above
+// the surface.
+std::vector<engine::Vec3> PointsAbove(const terrains::Heightfield& terrain, int n, double z_lo,
+                                      double z_hi, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
   const Eigen::Vector2d lo = terrain.origin().array() + 1.0;
   const Eigen::Vector2d hi = terrain.far_corner().array() - 1.0;
-  std::uniform_real_distribution<double> ux(lo.x(), hi.x()), uy(lo.y(), hi.y()), uz(0.0, 0.06);
-  std::vector<engine::Vec3> points(256);
+  std::uniform_real_distribution<double> ux(lo.x(), hi.x()), uy(lo.y(), hi.y()), uz(z_lo, z_hi);
+  std::vector<engine::Vec3> points(n);
   for (engine::Vec3& p : points) {
     p.x() = ux(rng);
     p.y() = uy(rng);
     p.z() = terrain.Height(p.x(), p.y()) + uz(rng);
   }
+  return points;
+}
+
+// One signed-distance query (NearestTerrainPoint) on the rough bench terrain, at 256 random
+// points 0-6 cm above the surface with a 5 cm search radius: what a capsule's sample or a box
+// point costs (the capsules of the rough throughput benchmark make about 7 such queries per
+// step).
+void BM_NearestTerrainPointRough(benchmark::State& state) {
+  const terrains::Heightfield terrain = RoughBenchTerrain();
+  const std::vector<engine::Vec3> points = PointsAbove(terrain, 256, 0.0, 0.06, 7);
   std::size_t k = 0;
   for (auto _ : state) {
     const engine::TerrainProximity prox = engine::NearestTerrainPoint(terrain, points[k], 0.05);
@@ -277,25 +291,18 @@ BENCHMARK(BM_NearestTerrainPointRough);
 // segment: 4 cm long in a random direction, its middle 2-8 cm above the surface, radius 3 cm
 // (a shank's 1.75 cm plus a margin). Counter `certified`: the share of queries it proved clear.
 void BM_SegmentClearanceRough(benchmark::State& state) {
-  terrains::GeneratorParams params;
-  params.difficulty = 1.0;
-  params.seed = 1;
-  const terrains::Heightfield terrain = terrains::Generate(terrains::TerrainType::kRough, params);
-  std::mt19937_64 rng(11);
-  const Eigen::Vector2d lo = terrain.origin().array() + 1.0;
-  const Eigen::Vector2d hi = terrain.far_corner().array() - 1.0;
-  std::uniform_real_distribution<double> ux(lo.x(), hi.x()), uy(lo.y(), hi.y()), uz(0.02, 0.08);
+  const terrains::Heightfield terrain = RoughBenchTerrain();
+  const std::vector<engine::Vec3> middles = PointsAbove(terrain, 256, 0.02, 0.08, 11);
+  std::mt19937_64 rng(13);
   std::uniform_real_distribution<double> unit(-1.0, 1.0);
   constexpr double kRadius = 0.03;
   struct Segment {
     engine::Vec3 a, b;
   };
-  std::vector<Segment> segments(256);
-  for (Segment& s : segments) {
-    engine::Vec3 mid(ux(rng), uy(rng), 0.0);
-    mid.z() = terrain.Height(mid.x(), mid.y()) + uz(rng);
+  std::vector<Segment> segments;
+  for (const engine::Vec3& mid : middles) {
     const engine::Vec3 half = 0.02 * engine::Vec3(unit(rng), unit(rng), unit(rng)).normalized();
-    s = {mid - half, mid + half};
+    segments.push_back({mid - half, mid + half});
   }
   std::size_t k = 0;
   std::int64_t certified = 0;
