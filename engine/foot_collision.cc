@@ -35,7 +35,7 @@ constexpr double kConvexityLimit = 0.9;
 constexpr int kRuledSamples = 16;
 constexpr int kGoldenIterations = 60;
 constexpr double kGoldenTolerance = 1e-9;
-// Cells per window row whose surfaces are kept for the next row's walls.
+// Cells per window row whose high-y edges are kept for the next row's walls.
 constexpr int kRowCache = 8;
 // Below this distance [m] the direction to the nearest point is noise: use the surface normal.
 constexpr double kTinyDistance = 1e-10;
@@ -444,44 +444,56 @@ struct Feature {
 // Calls sink->Top(feature, q) for the top of every cell of the window and sink->Wall(feature,
 // perp, qt, q) for the walls between them (q: the query in the cell's local metres; perp, qt:
 // its offset from the wall's plane and its coordinate along the wall). Rows of up to kRowCache
-// cells keep their surfaces for the walls of the next row.
+// cells keep their high-y edge heights for the walls of the next row.
 template <typename Sink>
 void VisitFeatures(const Heightfield& terrain, const Window& w, Sink* sink) {
   const double h = w.h;
   const bool cache_rows = w.i1 - w.i0 < kRowCache;
-  std::array<CellSurface, kRowCache> row_below;
+  // The high-y edge heights (z01, z11) of the row below, and the high-x ones (z10, z11) of the
+  // cell to the left: the walls need only those.
+  std::array<std::array<double, 2>, kRowCache> row_below;
   Feature f{};
   for (int j = w.j0; j <= w.j1; ++j) {
-    CellSurface left;
+    double left_z10 = 0.0, left_z11 = 0.0;
     for (int i = w.i0; i <= w.i1; ++i) {
-      const CellSurface s = SurfaceOf(terrain, i, j);
+      // Built in place and read field by field: a copy of a freshly written CellSurface reads it
+      // back with wider loads than its fields were stored with, which stalls on store forwarding
+      // (the instruction after such a copy drew a third of NearestTerrainPoint's own samples on
+      // the rough bench; without the copies the rough probe runs 3 % faster, the same bits).
+      f.top = SurfaceOf(terrain, i, j);
+      const CellSurface& s = f.top;
       const Vec3 q(w.qx - i * h, w.qy - j * h, w.qz);  // p in the cell's local metres
       f.i = i;
       f.j = j;
       f.kind = Feature::Kind::kTop;
-      f.top = s;
       sink->Top(f, q);
       // Wall on the cell's low-x edge (plane X = 0, along Y), against cell (i-1, j).
       if (i > w.i0) {
         f.kind = Feature::Kind::kWallX;
-        f.la0 = left.z10;
-        f.la1 = left.z11;
+        f.la0 = left_z10;
+        f.la1 = left_z11;
         f.lb0 = s.z00;
         f.lb1 = s.z01;
         sink->Wall(f, q.x(), q.y(), q);
       }
       // Wall on the cell's low-y edge (plane Y = 0, along X), against cell (i, j-1).
       if (j > w.j0) {
-        const CellSurface below = cache_rows ? row_below[i - w.i0] : SurfaceOf(terrain, i, j - 1);
         f.kind = Feature::Kind::kWallY;
-        f.la0 = below.z01;
-        f.la1 = below.z11;
+        if (cache_rows) {
+          f.la0 = row_below[i - w.i0][0];
+          f.la1 = row_below[i - w.i0][1];
+        } else {
+          const CellSurface below = SurfaceOf(terrain, i, j - 1);
+          f.la0 = below.z01;
+          f.la1 = below.z11;
+        }
         f.lb0 = s.z00;
         f.lb1 = s.z10;
         sink->Wall(f, q.y(), q.x(), q);
       }
-      if (cache_rows) row_below[i - w.i0] = s;
-      left = s;
+      if (cache_rows) row_below[i - w.i0] = {s.z01, s.z11};
+      left_z10 = s.z10;
+      left_z11 = s.z11;
     }
   }
 }
