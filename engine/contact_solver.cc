@@ -57,8 +57,16 @@ void FinishBlock(const ArrowFactor& factor, const VecV& v_free, ConstraintBlock*
   if (blk->leg >= 0) blk->c_free.noalias() += blk->Jl * v_free.segment<3>(6 + 3 * blk->leg);
 }
 
+// The sweeps' per-block helpers (BlockVelocity, SolveContact, NormalVelocity, Accumulate) are
+// forced inline. Out of line, the Vec3s passed between them and the sweep (24 bytes: results
+// and arguments go through memory) are written as scalars on one side and reloaded as 16-byte
+// vectors on the other, loads the store buffer cannot forward: a stall per call (the
+// instruction after one such reload drew 16 % of SolveConstraints' own samples on the flat
+// bench; inlined, the flat probe runs 5 % faster).
+
 // Constraint-space velocity of block i under the current impulses of all blocks.
-Vec3 BlockVelocity(const ContactSolverWorkspace& ws, const ConstraintBlock& blk) {
+[[gnu::always_inline]] inline Vec3 BlockVelocity(const ContactSolverWorkspace& ws,
+                                                 const ConstraintBlock& blk) {
   Vec3 c = blk.c_free;
   c.noalias() += blk.W.transpose() * ws.w;
   if (blk.leg >= 0) c.noalias() += blk.K * ws.y[blk.leg];
@@ -293,8 +301,8 @@ bool SolveSliding(const Mat3& G, const Vec3& c0, double ln0, bool was_sliding, C
 // The exact impulse of one contact with Delassus block G (inverse G_inv) given c0, its velocity
 // without its own impulse; updates the block's slip warm start. When no consistent slip exists
 // (degenerate G) it pushes along the normal only and sets *degenerate, if given.
-Vec3 SolveContact(const Mat3& G, const Mat3& G_inv, const Vec3& c0, ConstraintBlock* blk,
-                  bool* degenerate = nullptr) {
+[[gnu::always_inline]] inline Vec3 SolveContact(const Mat3& G, const Mat3& G_inv, const Vec3& c0,
+                                                ConstraintBlock* blk, bool* degenerate = nullptr) {
   const double target = blk->target, mu = blk->mu;
   const bool was_sliding = blk->sliding;
   blk->sliding = false;
@@ -320,7 +328,8 @@ using SecondaryVec = Eigen::Matrix<double, kMaxFootContacts - 1, 1>;
 static_assert(kMaxFootContacts == 3, "SolveFootGroup's active-set algebra is written for 2 x 2");
 
 // Normal velocity of a 1-row block under the current impulses of all blocks.
-double NormalVelocity(const ContactSolverWorkspace& ws, const ConstraintBlock& blk) {
+[[gnu::always_inline]] inline double NormalVelocity(const ContactSolverWorkspace& ws,
+                                                    const ConstraintBlock& blk) {
   double c = blk.c_free.x() + blk.W.col(0).dot(ws.w);
   if (blk.leg >= 0) c += blk.K.row(0).dot(ws.y[blk.leg]);
   return c;
@@ -847,7 +856,8 @@ void SolveLegGroup(const GroupVec& c0, int primary, bool last_mode_only, Contact
 }
 
 // Applies the change delta of block blk's impulse to the accumulated velocities.
-void Accumulate(const ConstraintBlock& blk, const Vec3& delta, ContactSolverWorkspace* ws) {
+[[gnu::always_inline]] inline void Accumulate(const ConstraintBlock& blk, const Vec3& delta,
+                                              ContactSolverWorkspace* ws) {
   ws->w.noalias() += blk.W * delta;
   if (blk.leg >= 0) ws->y[blk.leg].noalias() += blk.Jl.transpose() * delta;
 }
