@@ -1072,15 +1072,32 @@ Vec3 SolveNormalRows(const Mat3& G, const Vec3& c0, const Vec3& t, int k) {
 
 void PointJacobian(const Model& model, const Data& data, int body, const Vec3& p_W,
                    Eigen::Matrix<double, 3, 6>* Jb, Mat3* Jl) {
+  // Entry by entry: assembling the columns from Vec3 temporaries (Skew, cross products) stored
+  // those as scalars and reloaded them as 16-byte vectors, which stalls on store forwarding
+  // (two such reloads drew half of this function's samples on the flat bench).
   const Transform& X_WB = data.X_WB[0];
-  Jb->leftCols<3>() = X_WB.R;
-  Jb->rightCols<3>() = -Skew(p_W - X_WB.p) * X_WB.R;
+  const Vec3 r = p_W - X_WB.p;
+  for (int k = 0; k < 3; ++k) {
+    const double ax = X_WB.R(0, k), ay = X_WB.R(1, k), az = X_WB.R(2, k);
+    (*Jb)(0, k) = ax;
+    (*Jb)(1, k) = ay;
+    (*Jb)(2, k) = az;
+    // -r x R_k = R_k x r
+    (*Jb)(0, 3 + k) = ay * r.z() - az * r.y();
+    (*Jb)(1, 3 + k) = az * r.x() - ax * r.z();
+    (*Jb)(2, 3 + k) = ax * r.y() - ay * r.x();
+  }
   Jl->setZero();
   if (body == 0) return;
   const int leg = LegOfBody(body);
   for (int b = 1 + kJointsPerLeg * leg; b <= body; ++b) {
     const Transform& X_Wk = data.X_WB[b];
-    Jl->col(b - 1 - kJointsPerLeg * leg) = (X_Wk.R * model.joint_axis[b - 1]).cross(p_W - X_Wk.p);
+    const Vec3 a = X_Wk.R * model.joint_axis[b - 1];
+    const Vec3 d = p_W - X_Wk.p;
+    const int col = b - 1 - kJointsPerLeg * leg;
+    (*Jl)(0, col) = a.y() * d.z() - a.z() * d.y();
+    (*Jl)(1, col) = a.z() * d.x() - a.x() * d.z();
+    (*Jl)(2, col) = a.x() * d.y() - a.y() * d.x();
   }
 }
 
