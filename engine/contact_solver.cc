@@ -8,6 +8,7 @@
 #include <numbers>
 
 #include "engine/arrow_factor.h"
+#include "engine/small_dense.h"
 
 namespace springbok::engine {
 namespace {
@@ -434,13 +435,6 @@ void SolveFootGroup(const ContactSolverWorkspace& ws, const Vec3& c0_p, const Se
 }
 
 using GroupVec = Eigen::Matrix<double, kMaxLegGroupRows, 1>;
-// The solves' matrices, at most kMaxLegGroupRows square; their capacity is rounded up to whole
-// 512-bit packets, which GCC's -Warray-bounds otherwise flags under -march=native.
-inline constexpr int kGroupSolveCapacity = 16;
-static_assert(kGroupSolveCapacity >= kMaxLegGroupRows);
-using GroupMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kGroupSolveCapacity,
-                               kGroupSolveCapacity>;
-
 // Modes of a leg group's cones (one base-3 digit each) and its secondaries (one bit each, above
 // the digits): mode = sum_c cone_mode_c 3^c + secondaries * 3^cones.
 enum ConeMode { kOff = 0, kStick = 1, kSlide = 2 };
@@ -473,49 +467,19 @@ struct GroupMode {
   int num_slides = 0;
 };
 
-using GroupSolveVec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kGroupSolveCapacity, 1>;
 using GroupRows = Eigen::Block<const Eigen::Matrix<double, kMaxLegGroupRows, kMaxLegGroupRows>>;
 
-// The impulses *l of mode md when its sliding cone slides[j] slides along u[j] (friction
-// -mu lambda_n u[j], or none if frictionless is set): the linear rows and the sliding cones'
-// normal rows at their targets, one linear solve. A tiny Tikhonov shift keeps the solve finite
-// where two sticking cones on one rigid body make it singular; the caller checks the rows.
-// Also returns the velocities *c = c0 + G l. False if the solve fails.
-bool ModeImpulses(const GroupRows& G, const GroupVec& c0, const GroupVec& target,
-                  const std::array<double, kMaxLegGroupCones>& mu, const GroupMode& md,
-                  const std::array<Eigen::Vector2d, kMaxLegGroupCones>& u, bool frictionless,
-                  GroupVec* l, GroupVec* c) {
-  const int nl = md.num_linear, n = nl + md.num_slides;
-  std::array<int, kMaxLegGroupRows> row;  // the equation of each unknown
-  std::array<Vec3, kMaxLegGroupCones> d;  // the sliding cones' impulse directions
-  for (int v = 0; v < nl; ++v) row[v] = md.linear[v];
-  for (int j = 0; j < md.num_slides; ++j) {
-    const int s = md.slides[j];
-    row[nl + j] = 3 * s;
-    const double m = frictionless ? 0.0 : mu[s];
-    d[j] = Vec3(1.0, -m * u[j].x(), -m * u[j].y());
-  }
-  GroupMat A(n, n);
-  GroupSolveVec b(n);
-  double scale = 0.0;
-  for (int r = 0; r < n; ++r) {
-    b[r] = target[row[r]] - c0[row[r]];
-    for (int v = 0; v < nl; ++v) A(r, v) = G(row[r], row[v]);
-    for (int j = 0; j < md.num_slides; ++j) {
-      A(r, nl + j) = G.block<1, 3>(row[r], 3 * md.slides[j]).dot(d[j]);
-    }
-    scale = std::max(scale, std::abs(A(r, r)));
-  }
-  A.diagonal().array() += 1e-12 * scale;
-  const Eigen::PartialPivLU<GroupMat> lu(A);
-  const GroupSolveVec z = lu.solve(b);
-  if (!z.allFinite()) return false;
-  l->setZero();
-  for (int v = 0; v < nl; ++v) (*l)[row[v]] = z[v];
-  for (int j = 0; j < md.num_slides; ++j) l->segment<3>(3 * md.slides[j]) = z[nl + j] * d[j];
+using GroupLu = SmallLu<kMaxLegGroupRows>;
+
+// c = c0 + G l over G's rows (G square).
+void AddGroupVelocities(const GroupRows& G, const GroupVec& c0, const GroupVec& l, GroupVec* c) {
   *c = c0;
-  c->head(G.rows()).noalias() += G * l->head(G.rows());
-  return true;
+  const int n = static_cast<int>(G.rows());
+  for (int r = 0; r < n; ++r) {
+    double sum = 0.0;
+    for (int k = 0; k < n; ++k) sum += G(r, k) * l[k];
+    (*c)[r] += sum;
+  }
 }
 
 // The sliding cones' misalignment for mode md with slip directions u: f_j the signed angle from
@@ -532,27 +496,128 @@ Eigen::Vector3d Misalignment(const GroupMode& md,
   return f;
 }
 
+// ModeImpulses' linear solve A z = b, kept for the Jacobian (MisalignmentJacobian): the
+// equation (row of G) of each unknown, the sliding cones' impulse directions d_j, A's factors and
+// z (the linear rows' impulses, then the sliding cones' normal impulses).
+struct ModeSolution {
+  std::array<int, kMaxLegGroupRows> row;
+  std::array<Vec3, kMaxLegGroupCones> d;
+  GroupLu lu;
+  std::array<double, kMaxLegGroupRows> z;
+};
+
+// G's row r against the impulse direction e of cone s.
+double GroupRowAlong(const GroupRows& G, int r, int s, const Vec3& e) {
+  return G(r, 3 * s) * e.x() + G(r, 3 * s + 1) * e.y() + G(r, 3 * s + 2) * e.z();
+}
+
+// The impulses *l of mode md when its sliding cone slides[j] slides along u[j] (friction
+// -mu lambda_n u[j], or none if frictionless is set): the linear rows and the sliding cones'
+// normal rows at their targets, one linear solve. A tiny Tikhonov shift keeps the solve finite
+// where two sticking cones on one rigid body make it singular; the caller checks the rows.
+// Also returns the velocities *c = c0 + G l, and the solve in *solution if given. False if the
+// solve fails.
+bool ModeImpulses(const GroupRows& G, const GroupVec& c0, const GroupVec& target,
+                  const std::array<double, kMaxLegGroupCones>& mu, const GroupMode& md,
+                  const std::array<Eigen::Vector2d, kMaxLegGroupCones>& u, bool frictionless,
+                  GroupVec* l, GroupVec* c, ModeSolution* solution = nullptr) {
+  ModeSolution local;
+  ModeSolution& sol = solution != nullptr ? *solution : local;
+  const int nl = md.num_linear, ns = md.num_slides, n = nl + ns;
+  for (int v = 0; v < nl; ++v) sol.row[v] = md.linear[v];
+  for (int j = 0; j < ns; ++j) {
+    const int s = md.slides[j];
+    sol.row[nl + j] = 3 * s;
+    const double m = frictionless ? 0.0 : mu[s];
+    sol.d[j] = Vec3(1.0, -m * u[j].x(), -m * u[j].y());
+  }
+  GroupLu& lu = sol.lu;
+  lu.n = n;
+  double scale = 0.0;
+  for (int r = 0; r < n; ++r) {
+    const int gr = sol.row[r];
+    sol.z[r] = target[gr] - c0[gr];
+    for (int v = 0; v < nl; ++v) lu.A[r][v] = G(gr, sol.row[v]);
+    for (int j = 0; j < ns; ++j) lu.A[r][nl + j] = GroupRowAlong(G, gr, md.slides[j], sol.d[j]);
+    scale = std::max(scale, std::abs(lu.A[r][r]));
+  }
+  for (int r = 0; r < n; ++r) lu.A[r][r] += 1e-12 * scale;
+  if (!lu.Factor() || !lu.Solve(&sol.z)) return false;
+  l->setZero();
+  for (int v = 0; v < nl; ++v) (*l)[sol.row[v]] = sol.z[v];
+  for (int j = 0; j < ns; ++j) l->segment<3>(3 * md.slides[j]) = sol.z[nl + j] * sol.d[j];
+  AddGroupVelocities(G, c0, *l, c);
+  return true;
+}
+
+// The Jacobian *J of the misalignment f = Misalignment(md, u, c) with respect to the slip angles
+// theta_j (u_j = (cos, sin) theta_j), at the ModeImpulses solution `sol` (with friction) whose
+// velocities are c; rows and columns past num_slides: the identity. With d_j' = dd_j/dtheta_j =
+// (0, mu u_j,y, -mu u_j,x), only A's column of z_j changes, so dz/dtheta_j = -A^-1 a_j' z_j
+// (a_j' = G's rows against d_j' at cone s_j), one more solve with the same factors; dl/dtheta_j
+// scatters dz, plus z_j d_j' at cone s_j, and the slips change by ds = G dl (their rows only).
+// For f_i = atan2(u_i x s_i, u_i . s_i):
+//   df_i/dtheta_j = (dot (u_i x ds_i) - cross (u_i . ds_i)) / (cross^2 + dot^2) - delta_ij.
+// False if the solve fails. (Forward differences cost one more ModeImpulses per sliding cone.)
+bool MisalignmentJacobian(const GroupRows& G, const std::array<double, kMaxLegGroupCones>& mu,
+                          const GroupMode& md,
+                          const std::array<Eigen::Vector2d, kMaxLegGroupCones>& u,
+                          const GroupVec& c, const ModeSolution& sol, Eigen::Matrix3d* J) {
+  const int nl = md.num_linear, ns = md.num_slides, n = nl + ns;
+  J->setIdentity();
+  for (int j = 0; j < ns; ++j) {
+    const int s = md.slides[j];
+    const Vec3 d_prime(0.0, mu[s] * u[j].y(), -mu[s] * u[j].x());
+    std::array<double, kMaxLegGroupRows> dz;
+    for (int r = 0; r < n; ++r) dz[r] = -GroupRowAlong(G, sol.row[r], s, d_prime) * sol.z[nl + j];
+    if (!sol.lu.Solve(&dz)) return false;
+    for (int i = 0; i < ns; ++i) {
+      const int si = md.slides[i];
+      // ds_i = G's slip rows of cone si times dl (nonzero on the linear rows and the cones).
+      Eigen::Vector2d ds = Eigen::Vector2d::Zero();
+      for (int t = 0; t < 2; ++t) {
+        const int gr = 3 * si + 1 + t;
+        double sum = 0.0;
+        for (int v = 0; v < nl; ++v) sum += G(gr, sol.row[v]) * dz[v];
+        for (int k = 0; k < ns; ++k)
+          sum += GroupRowAlong(G, gr, md.slides[k], sol.d[k]) * dz[nl + k];
+        sum += GroupRowAlong(G, gr, s, d_prime) * sol.z[nl + j];
+        ds[t] = sum;
+      }
+      const Eigen::Vector2d slip = c.segment<2>(3 * si + 1);
+      const double cross = u[i].x() * slip.y() - u[i].y() * slip.x(), dot = u[i].dot(slip);
+      const double dcross = u[i].x() * ds.y() - u[i].y() * ds.x(), ddot = u[i].dot(ds);
+      (*J)(i, j) =
+          (dot * dcross - cross * ddot) / (cross * cross + dot * dot) - (i == j ? 1.0 : 0.0);
+    }
+  }
+  return true;
+}
+
 Eigen::Vector2d Rotated(const Eigen::Vector2d& u, double angle) {
   const double c = std::cos(angle), s = std::sin(angle);
   return {c * u.x() - s * u.y(), s * u.x() + c * u.y()};
 }
 
-// Newton's method on the slip angles of mode md's sliding cones (Misalignment = 0, Jacobian by
-// forward differences, a backtracking line search on |f|^2, steps of at most 0.5 rad) from *u.
-// True if it settles with every sliding cone pushing; false as soon as the line search finds no
-// decrease (stalled at a spurious minimum: the callers restart elsewhere). Taking the last trial
-// step anyway, as before, ran such starts to the 20-iteration limit: 40 % of the leg groups'
-// time on the rough bench, for starts that then failed; now some of them end in a restart that
-// finds the mode (the rough bench's leg-group solves that find no consistent mode fell from 1.3 %
-// to under 0.1 %).
+// Newton's method on the slip angles of mode md's sliding cones (Misalignment = 0, its analytic
+// Jacobian from ModeImpulses, a backtracking line search on |f|^2, steps of at most 0.5 rad)
+// from *u. True if it settles with every sliding cone pushing; false as soon as the line search
+// finds no decrease (stalled at a spurious minimum: the callers restart elsewhere). Taking the
+// last trial step anyway, as before, ran such starts to the 20-iteration limit: 40 % of the leg
+// groups' time on the rough bench, for starts that then failed; now some of them end in a
+// restart that finds the mode (the rough bench's leg-group solves that find no consistent mode
+// fell from 1.3 % to under 0.1 %). (With a forward-difference Jacobian, one more ModeImpulses
+// per sliding cone and iteration, this and its solves were 6 % of a rough-bench step.)
 bool NewtonGroupSlides(const GroupRows& G, const GroupVec& c0, const GroupVec& target,
                        const std::array<double, kMaxLegGroupCones>& mu, const GroupMode& md,
                        std::array<Eigen::Vector2d, kMaxLegGroupCones>* u, GroupVec* l,
                        GroupVec* c) {
-  constexpr double kFdStep = 1e-7;           // rad
   constexpr double kAngleTolerance = 1e-10;  // rad
   const int ns = md.num_slides;
-  if (!ModeImpulses(G, c0, target, mu, md, *u, false, l, c)) return false;
+  // The solves of the current point and of the line search's trial, swapped on acceptance.
+  std::array<ModeSolution, 2> solutions;
+  int current = 0;
+  if (!ModeImpulses(G, c0, target, mu, md, *u, false, l, c, &solutions[current])) return false;
   Eigen::Vector3d f = Misalignment(md, *u, *c);
   for (int it = 0; it < 20; ++it) {
     if (f.cwiseAbs().maxCoeff() <= kAngleTolerance) {
@@ -561,14 +626,8 @@ bool NewtonGroupSlides(const GroupRows& G, const GroupVec& c0, const GroupVec& t
       }
       return true;
     }
-    Eigen::Matrix3d J = Eigen::Matrix3d::Identity();
-    for (int j = 0; j < ns; ++j) {
-      std::array<Eigen::Vector2d, kMaxLegGroupCones> u_h = *u;
-      u_h[j] = Rotated(u_h[j], kFdStep);
-      GroupVec l_h, c_h;
-      if (!ModeImpulses(G, c0, target, mu, md, u_h, false, &l_h, &c_h)) return false;
-      J.col(j) = (Misalignment(md, u_h, c_h) - f) / kFdStep;
-    }
+    Eigen::Matrix3d J;
+    if (!MisalignmentJacobian(G, mu, md, *u, *c, solutions[current], &J)) return false;
     // Rows and columns past ns: identity and zeros, so their step is 0.
     Eigen::Vector3d step = -J.partialPivLu().solve(f);
     const double largest = step.cwiseAbs().maxCoeff();
@@ -581,11 +640,15 @@ bool NewtonGroupSlides(const GroupRows& G, const GroupVec& c0, const GroupVec& t
     bool decreased = false;
     for (int ls = 0; ls < 8 && !decreased; ++ls, a *= 0.5) {
       for (int j = 0; j < ns; ++j) u_next[j] = Rotated((*u)[j], a * step[j]);
-      if (!ModeImpulses(G, c0, target, mu, md, u_next, false, &l_next, &c_next)) return false;
+      if (!ModeImpulses(G, c0, target, mu, md, u_next, false, &l_next, &c_next,
+                        &solutions[1 - current])) {
+        return false;
+      }
       f_next = Misalignment(md, u_next, c_next);
       decreased = f_next.squaredNorm() < (1.0 - 1e-4 * a) * f.squaredNorm();
     }
     if (!decreased) return false;  // stalled (a spurious minimum of |f|^2): a restart's job
+    current = 1 - current;
     *u = u_next;
     *l = l_next;
     *c = c_next;
@@ -742,36 +805,42 @@ void SolveLegGroup(const GroupVec& c0, int primary, bool last_mode_only, Contact
         continue;
     } else if (md.num_slides == 1) {
       const int s = md.slides[0];
-      GroupMat A(nl, nl), A_s(nl, 3);  // G_LL, G_Ls
-      GroupSolveVec r(nl);
+      // The linear rows eliminated: x0 = A^-1 r and X = A^-1 G_Ls (A = G_LL, r = t_L - c0_L).
+      SmallCholesky<kMaxLegGroupRows> A;
+      A.n = nl;
+      std::array<double, kMaxLegGroupRows> x0;
+      std::array<std::array<double, kMaxLegGroupRows>, 3> X;  // columns
       double scale = 0.0;
       for (int a = 0; a < nl; ++a) {
-        r[a] = target[md.linear[a]] - c0[md.linear[a]];
-        for (int b = 0; b < nl; ++b) A(a, b) = G(md.linear[a], md.linear[b]);
-        A_s.row(a) = G.block<1, 3>(md.linear[a], 3 * s);
-        scale = std::max(scale, A(a, a));
+        const int ga = md.linear[a];
+        x0[a] = target[ga] - c0[ga];
+        for (int b = 0; b <= a; ++b) A.A[a][b] = G(ga, md.linear[b]);
+        for (int t = 0; t < 3; ++t) X[t][a] = G(ga, 3 * s + t);
+        scale = std::max(scale, A.A[a][a]);
       }
       Mat3 G_eff = G.block<3, 3>(3 * s, 3 * s);
       Vec3 c0_eff = c0.segment<3>(3 * s);
-      GroupSolveVec x0(nl);
-      GroupMat X(nl, 3);
       if (nl > 0) {
-        A.diagonal().array() += 1e-12 * scale;
-        const Eigen::LLT<GroupMat> llt(A);
-        if (llt.info() != Eigen::Success) continue;
-        x0 = llt.solve(r);
-        X = llt.solve(A_s);  // A^-1 G_Ls
-        G_eff.noalias() -= A_s.transpose() * X;
-        c0_eff.noalias() += A_s.transpose() * x0;
+        for (int a = 0; a < nl; ++a) A.A[a][a] += 1e-12 * scale;
+        if (!A.Factor()) continue;
+        A.Solve(&x0);
+        for (int t = 0; t < 3; ++t) A.Solve(&X[t]);
+        // G_eff -= G_sL A^-1 G_Ls and c0_eff += G_sL A^-1 r, with G_sL = G_Ls^T.
+        for (int t = 0; t < 3; ++t) {
+          for (int a = 0; a < nl; ++a) {
+            const double g = G(md.linear[a], 3 * s + t);  // (G_Ls)_at = (G_sL)_ta
+            c0_eff[t] += g * x0[a];
+            for (int t2 = 0; t2 < 3; ++t2) G_eff(t, t2) -= g * X[t2][a];
+          }
+        }
       }
       if (c0_eff.x() >= target[3 * s] || !(G_eff(0, 0) > 0.0)) continue;
       const double ln0 = (target[3 * s] - c0_eff.x()) / G_eff(0, 0);
       Vec3 x_s;
       if (!SolveSliding(G_eff, c0_eff, ln0, was_sliding[s], cone[s], &x_s)) continue;
       u[0] = cone[s]->slip_direction;
-      if (nl > 0) {
-        const GroupSolveVec x = x0 - X * x_s;
-        for (int a = 0; a < nl; ++a) l[md.linear[a]] = x[a];
+      for (int a = 0; a < nl; ++a) {
+        l[md.linear[a]] = x0[a] - (X[0][a] * x_s.x() + X[1][a] * x_s.y() + X[2][a] * x_s.z());
       }
       l.segment<3>(3 * s) = x_s;
       c.head(n).noalias() += G * l.head(n);

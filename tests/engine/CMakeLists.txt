@@ -8,3 +8,4 @@ springbok_add_test(contact_test contact_test.cc springbok_robots springbok_alloc
 springbok_add_test(foot_collision_test foot_collision_test.cc springbok_robots springbok_alloc_counter)
 springbok_add_test(body_collision_test body_collision_test.cc springbok_robots springbok_alloc_counter)
 springbok_add_test(fcl_adapter_test fcl_adapter_test.cc springbok_fcl_adapter)
+springbok_add_test(small_dense_test small_dense_test.cc springbok_engine)
