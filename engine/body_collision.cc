@@ -571,14 +571,44 @@ int AxisComponents(const Vec3& n) {
   return (a.x() < kSameFaceTolerance) + (a.y() < kSameFaceTolerance) + (a.z() < kSameFaceTolerance);
 }
 
+// The minimum in (lo.t, hi.t) of the cubic Hermite interpolant of g (values and slopes at both
+// ends), where g'(lo) < 0 < g'(hi): the root of its derivative, a quadratic that is negative at
+// lo and positive at hi, where it rises. NaN if rounding leaves no such root inside.
+double HermiteMinimum(const CapsuleSample& lo, const CapsuleSample& hi) {
+  const double w = hi.t - lo.t;
+  // p(s) on s = (t - lo.t) / w in [0, 1]: p'(s) = a s^2 + b s + c.
+  const double m0 = lo.dg * w, m1 = hi.dg * w, dp = lo.g - hi.g;
+  const double a = 6.0 * dp + 3.0 * (m0 + m1), b = -6.0 * dp - 4.0 * m0 - 2.0 * m1, c = m0;
+  const auto rising_inside = [&](double s) { return s > 0.0 && s < 1.0 && 2.0 * a * s + b > 0.0; };
+  double s = std::numeric_limits<double>::quiet_NaN();
+  if (a == 0.0) {
+    if (b != 0.0 && rising_inside(-c / b)) s = -c / b;
+  } else {
+    const double disc = b * b - 4.0 * a * c;
+    if (disc >= 0.0) {
+      // The two roots without cancellation: q / a and c / q.
+      const double q = -0.5 * (b + std::copysign(std::sqrt(disc), b));
+      if (rising_inside(q / a)) {
+        s = q / a;
+      } else if (q != 0.0 && rising_inside(c / q)) {
+        s = c / q;
+      }
+    }
+  }
+  return lo.t + s * w;
+}
+
 // A minimum of g in [lo.t, hi.t], where g'(lo) < 0 < g'(hi): Illinois-type regula falsi on g'
-// (superlinear at a smooth minimum; a kink of g, where g' jumps, is a root of g' as well), the
-// best sample seen returned, and the final bracket in *lo_end, *hi_end (the bracket may hold more
-// than one minimum; the refinement converges to one of them). It stops early once g cannot fall
-// below `margin` inside the bracket (g is `length`-Lipschitz in t): no sample it could still take
-// would be a contact or replace a best sample that is one. Half the refinements on the rough
-// bench end above the margin (a shank's lowest part passing over a bump), most of them clear of
-// it after one or two iterations.
+// (superlinear at a smooth minimum; a kink of g, where g' jumps, is a root of g' as well), its
+// first point the minimum of the cubic Hermite interpolant of the bracketing samples
+// (HermiteMinimum: g's values as well as its slopes; on the rough throughput bench 4.2
+// evaluations per refinement instead of 5.3, the rough probe 1 % faster; from the cubic at every
+// step, without Illinois' halving, it took 5.6), the best sample seen returned, and the final
+// bracket in *lo_end, *hi_end (the bracket may hold more than one minimum; the refinement converges
+// to one of them). It stops early once g cannot fall below `margin` inside the bracket (g is
+// `length`-Lipschitz in t): no sample it could still take would be a contact or replace a best
+// sample that is one. Half the refinements on the rough bench end above the margin (a shank's
+// lowest part passing over a bump), most of them clear of it after one or two iterations.
 CapsuleSample RefineMinimum(const CapsuleSegment& seg, CapsuleSample lo, CapsuleSample hi,
                             double length, double margin, CapsuleSample* lo_end,
                             CapsuleSample* hi_end) {
@@ -588,6 +618,10 @@ CapsuleSample RefineMinimum(const CapsuleSegment& seg, CapsuleSample lo, Capsule
   for (int it = 0; it < kMaxRefineIterations; ++it) {
     const double w = hi.t - lo.t;
     double t = lo.t - dlo * w / (dhi - dlo);
+    if (it == 0) {
+      const double t_cubic = HermiteMinimum(lo, hi);
+      if (!std::isnan(t_cubic)) t = t_cubic;
+    }
     // Keep the point strictly inside the bracket (a secant point at an end would not shrink it).
     t = std::clamp(t, lo.t + 1e-3 * w, hi.t - 1e-3 * w);
     const CapsuleSample s = seg.At(t);
