@@ -28,7 +28,10 @@ void BuildConstraints(const Model& model, const VecV& v_free, Data* data);
 /// its secondaries' normal rows solved together exactly (engine/contact.h, ConstraintBlock); so is
 /// a foot with the contacts of its own leg's thigh and shank (a leg group), by enumerating the
 /// cones' modes (off, sticking, sliding), once the plain sweeps have failed to converge for a
-/// while (a foot and its shank on one rigid body can make them cycle; engine/contact.h).
+/// while (a foot and its shank on one rigid body can make them cycle; engine/contact.h). Where
+/// the sweeps converge slowly at a steady ratio, the impulses jump ahead along that geometric
+/// convergence, projected into their cones (model.options.contact_extrapolation), and the sweeps
+/// go on from there to the same stopping test.
 /// Returns the velocity change the impulses make, H^-1 J^T lambda (kNv x 1), with H factored in
 /// data->factor.
 VecV SolveConstraints(const Model& model, Data* data);

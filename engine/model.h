@@ -45,6 +45,9 @@ struct Options {
   int contact_iterations = 500;       // Gauss-Seidel sweeps of the contact solver (max)
   double contact_tolerance = 1e-6;    // stop when no impulse changes by more than this (N s);
                                       // weight x dt is 2.6 N s at dt 5 ms
+  bool contact_extrapolation = true;  // jump ahead along a slow sweeps' geometric convergence
+                                      // (engine/contact_solver.cc, ExtrapolateImpulses); the
+                                      // same stopping test, so as exact; false: plain sweeps
   double contact_margin = 0.005;      // detect contacts up to this gap (m) plus the distance
                                       // the shape can travel in the step (ShapeMargin,
                                       // FootMargin); a step whose impulses move a shape beyond

@@ -520,6 +520,54 @@ TEST(ContactTest, FootContactGroupsSatisfyTheContactConditions) {
   EXPECT_LT(unconverged, steps / 100);
 }
 
+// The solver's geometric extrapolation (model.options.contact_extrapolation) reaches the same
+// answer as plain sweeps, sooner: the robots walk randomly on rough ground (as the throughput
+// bench, where the slowly converging steps are a kneeling robot's feet and shanks), and each
+// step is also taken from the same state without it. On the steps that the plain sweeps take 15
+// or more to converge, the extrapolated solve converges too, in fewer sweeps in all, and the
+// velocities agree to what the stopping test leaves open (a sweep converging at a ratio near 1
+// stops up to tolerance / (1 - ratio) short of its limit).
+TEST(ContactTest, ExtrapolationReachesTheSameVelocitiesInFewerSweeps) {
+  Model with = robots::AnymalC();
+  Model plain = with;
+  plain.options.contact_extrapolation = false;
+  ASSERT_TRUE(with.options.contact_extrapolation);  // the default
+  const terrains::Heightfield terrain = Hardest(terrains::TerrainType::kRough, 5);
+  std::mt19937_64 rng(17);
+  int slow = 0;
+  long sweeps_plain = 0, sweeps_with = 0;
+  double worst = 0.0;
+  for (int robot = 0; robot < 8; ++robot) {
+    Data d = StandingRobot(with, terrain, 0.4 * (robot % 4) - 0.6, 0.8 * (robot / 4) - 0.4);
+    for (int i = 0; i < 2000; ++i) {
+      if (i % 4 == 0) RandomTargets(with, &rng, &d);
+      Data reference = d;
+      Step(plain, terrain, &reference);
+      Step(with, terrain, &d);
+      if (reference.solver.iterations < 15 ||
+          reference.solver.residual > plain.options.contact_tolerance) {
+        continue;
+      }
+      ++slow;
+      ASSERT_LE(d.solver.residual, with.options.contact_tolerance)
+          << "robot " << robot << " step " << i;
+      sweeps_plain += reference.solver.iterations;
+      sweeps_with += d.solver.iterations;
+      const double error = (d.v - reference.v).cwiseAbs().maxCoeff();
+      worst = std::max(worst, error);
+      EXPECT_LT(error, 1e-4) << "robot " << robot << " step " << i << ": "
+                             << reference.solver.iterations << " plain sweeps, "
+                             << d.solver.iterations << " extrapolated";
+      d = reference;  // go on from the plain solve, so that both see the same states
+    }
+  }
+  std::printf(
+      "%d slow steps: %ld plain sweeps, %ld extrapolated; largest velocity difference %.2e\n", slow,
+      sweeps_plain, sweeps_with, worst);
+  EXPECT_GT(slow, 50);
+  EXPECT_LT(sweeps_with, 0.8 * sweeps_plain);
+}
+
 // SolveConstraints returns the velocity change from the sums its sweeps accumulate
 // (SolveMassMatrixFromForward): it must equal H^-1 J^T lambda formed from the blocks' own rows
 // and impulses, on the contact sets of rough and stair terrain (foot groups and joint limits
