@@ -602,7 +602,7 @@ double HermiteMinimum(const CapsuleSample& lo, const CapsuleSample& hi) {
 // (superlinear at a smooth minimum; a kink of g, where g' jumps, is a root of g' as well), its
 // first point the minimum of the cubic Hermite interpolant of the bracketing samples
 // (HermiteMinimum: g's values as well as its slopes; on the rough throughput bench 4.2
-// evaluations per refinement instead of 5.3, the rough probe 1 % faster; from the cubic at every
+// evaluations per refinement instead of 5.3, the rough probe 1.5 % faster; from the cubic at every
 // step, without Illinois' halving, it took 5.6), the best sample seen returned, and the final
 // bracket in *lo_end, *hi_end (the bracket may hold more than one minimum; the refinement converges
 // to one of them). It stops early once g cannot fall below `margin` inside the bracket (g is
