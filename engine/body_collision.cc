@@ -555,7 +555,7 @@ constexpr int kMaxFaceBoundaryIterations = 10;
 constexpr double kFaceBoundaryInset = 1e-5;  // the analytic boundary's query, inside the face (m)
 // Normals that agree to this (components, and 1 - cosine) count as one face's.
 constexpr double kSameFaceTolerance = 1e-12;
-// The segment is culled against terrain.MaxHeight in chunks of this many sample intervals. One
+// The segment is culled (CollideCapsule's scan) in chunks of this many sample intervals. One
 // interval per chunk: the tightest cull, which skips most samples of a shank whose lower end is
 // near the ground (measured on rough terrain under random PD targets: 14% fewer ns per step than
 // chunks of 4; no change on flat ground).
@@ -890,14 +890,17 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
   };
 
   // Scan, chunk by chunk of kChunkIntervals sample intervals: a chunk whose swept spheres' AABB
-  // is clear of the terrain by the margin (terrain.MaxHeight, as the shape's cull) holds no
+  // is clear of z_top, the terrain's maximum under the whole shape, by the margin holds no
   // contact and is not sampled (most of an upright shank), nor does one that
   // SegmentClearOfTerrain certifies clear by per-cell planes over the surface (most chunks of a
   // shank whose lower end hovers over rough ground, within the reach of the bumps around it:
   // about 10 % more rough steps per second, and no trajectory of the rough or stairs probes
   // changed, though in principle the skipped samples could have shifted a neighbouring
-  // minimum's bracket). Then the minima and the ends (if
-  // sampled) become contact candidates.
+  // minimum's bracket). A test of the chunk's AABB against terrain.MaxHeight over its own
+  // footprint between the two culled a third of the chunks it saw, but SegmentClearOfTerrain
+  // culls those too (the rough and stairs probes' trajectories were the same bits without it,
+  // and the rough probe 1.2 % faster). Then the minima and the ends (if sampled) become contact
+  // candidates.
   if (!X_WS.p.allFinite() || !axis.allFinite()) return;
   MinimumScan scan(seg, length, margin);
   // Line contacts' far ends between consecutive samples s0, s1 (FaceBoundary): where one lies on
@@ -927,14 +930,10 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
     for (int c0 = 0; c0 < intervals; c0 += kChunkIntervals) {
       const int c1 = std::min(intervals, c0 + kChunkIntervals);
       const Vec3 p0 = seg.a + t_at(c0) * seg.ab, p1 = seg.a + t_at(c1) * seg.ab;
-      const Vec3 lo = p0.cwiseMin(p1).array() - (r + margin);  // xy: grown by the margin
-      const Vec3 hi = p0.cwiseMax(p1).array() + (r + margin);
       // The chunk's footprint lies in the shape's, whose terrain maximum is z_top: a chunk clear
       // of that (a shank's upper chunks) needs no query of its own.
       const double bottom = std::min(p0.z(), p1.z()) - r;
-      if (bottom > z_top + margin ||
-          bottom > terrain.MaxHeight(lo.x(), lo.y(), hi.x(), hi.y()) + margin ||
-          SegmentClearOfTerrain(terrain, p0, p1, r + margin)) {
+      if (bottom > z_top + margin || SegmentClearOfTerrain(terrain, p0, p1, r + margin)) {
         have_previous = false;
         scan.descending = false;
         continue;

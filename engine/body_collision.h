@@ -13,13 +13,14 @@
 // continued: the surface the feet see), whose outward normal n also gives the exact slope
 // g'(t) = n . (b - a).
 //   1. Scan: g and g' at an even number of equally spaced t, spacing no coarser than half a cell
-//      (at least both ends and the middle); an interval whose AABB is clear of terrain.MaxHeight
-//      by the margin, or whose swept sphere SegmentClearOfTerrain certifies clear (per-cell planes
-//      over the surface, engine/foot_collision.h), is skipped. An interval that may dip below the
-//      margin (by the 1-Lipschitz bound) although its ends' slopes have one sign is bisected, up to
-//      3 times, when its cubic Hermite interpolant of (g, g') has a hidden stationary point (a bump
-//      narrower than the spacing) or its ends' nearest features differ (normals more than about 25
-//      degrees apart: a crease of g between two edges hides a minimum from the interpolant).
+//      (at least both ends and the middle); an interval whose AABB is clear by the margin of the
+//      terrain's maximum under the whole capsule, or whose swept sphere SegmentClearOfTerrain
+//      certifies clear (per-cell planes over the surface, engine/foot_collision.h), is skipped. An
+//      interval that may dip below the margin (by the 1-Lipschitz bound) although its ends' slopes
+//      have one sign is bisected, up to 3 times, when its cubic Hermite interpolant of (g, g') has
+//      a hidden stationary point (a bump narrower than the spacing) or its ends' nearest features
+//      differ (normals more than about 25 degrees apart: a crease of g between two edges hides a
+//      minimum from the interpolant).
 //   2. Local minima: between the last sample where g descends and the next where it rises, the
 //      minimum is refined by a safeguarded (Illinois) regula falsi on g' (at most 12 more distance
 //      queries; a kink of g, where g' jumps, is found the same way). A bracket can hold two (one
