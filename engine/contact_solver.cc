@@ -1271,6 +1271,14 @@ constexpr double kExtrapolationAgreement = 0.05;
 constexpr double kMinExtrapolationRatio = 0.5;
 constexpr double kMaxExtrapolationRatio = 0.995;
 constexpr double kMaxExtrapolationFactor = 20.0;  // rho / (1 - rho) at rho = 0.952
+// An extrapolation whose sweeps have not halved the residual it was taken at within this many
+// sweeps is taken back (the impulses it started from restored) and the step extrapolates no
+// more: from where it landed the sweeps can settle into a cycle that the plain sweeps from its
+// starting point do not (seen on rough ground in
+// ContactTest.ExtrapolationReachesTheSameVelocitiesInFewerSweeps: a kneeling robot's leg group,
+// the residual stuck at 1.6e-4 N s for the remaining 490 sweeps after an extrapolation at sweep
+// 7, where the plain sweeps converged). 2.5 % of the rough probe's extrapolations are taken back.
+constexpr int kExtrapolationCheckSweeps = 6;
 
 // Adds factor (lambda - before) to every block's impulse, projected into its cone.
 void ExtrapolateImpulses(const std::array<Vec3, kMaxConstraints>& before, double factor,
@@ -1302,6 +1310,12 @@ VecV SolveConstraints(const Model& model, Data* data) {
   std::array<Vec3, kMaxConstraints> before;
   double ratio = 0.0, previous_ratio = 0.0;
   int last_extrapolation = -kExtrapolationGap;
+  bool extrapolate = model.options.contact_extrapolation;
+  // The impulses the last extrapolation started from and the residual it was taken at, until
+  // its check (kExtrapolationCheckSweeps).
+  std::array<Vec3, kMaxConstraints> rollback;
+  double rollback_residual = 0.0;
+  bool check_pending = false;
   bool grouped = false;      // leg groups with the full mode search
   bool early_group = false;  // leg groups formed early, the last mode only (kLegGroupEarlySweeps)
   for (int sweep = 0; sweep < model.options.contact_iterations; ++sweep) {
@@ -1322,8 +1336,7 @@ VecV SolveConstraints(const Model& model, Data* data) {
       }
       slot = ws.residual;
     }
-    const bool may_extrapolate =
-        model.options.contact_extrapolation && sweep + 1 >= kExtrapolationSweeps;
+    const bool may_extrapolate = extrapolate && sweep + 1 >= kExtrapolationSweeps;
     if (may_extrapolate) {
       for (int i = 0; i < ws.num_blocks; ++i) before[i] = ws.blocks[i].lambda;
     }
@@ -1410,9 +1423,24 @@ VecV SolveConstraints(const Model& model, Data* data) {
     if (largest <= model.options.contact_tolerance) break;
     previous_ratio = ratio;
     ratio = sweep > 0 ? largest / previous_residual : 0.0;
+    if (check_pending && sweep - last_extrapolation >= kExtrapolationCheckSweeps) {
+      check_pending = false;
+      if (largest > 0.5 * rollback_residual) {
+        for (int i = 0; i < ws.num_blocks; ++i) {
+          ConstraintBlock& blk = ws.blocks[i];
+          Accumulate(blk, rollback[i] - blk.lambda, &ws);
+          blk.lambda = rollback[i];
+        }
+        extrapolate = false;
+        continue;
+      }
+    }
     if (may_extrapolate && sweep - last_extrapolation >= kExtrapolationGap &&
         ratio >= kMinExtrapolationRatio && ratio <= kMaxExtrapolationRatio &&
         std::abs(ratio - previous_ratio) < kExtrapolationAgreement) {
+      for (int i = 0; i < ws.num_blocks; ++i) rollback[i] = ws.blocks[i].lambda;
+      rollback_residual = largest;
+      check_pending = true;
       ExtrapolateImpulses(before, std::min(kMaxExtrapolationFactor, ratio / (1.0 - ratio)), &ws);
       last_extrapolation = sweep;
     }
