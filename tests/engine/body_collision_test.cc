@@ -898,8 +898,9 @@ TEST(BodyCollisionTest, CapsuleRefinementHintsChangeThePathNotTheContacts) {
     Vec3 centre(0.6 * u(rng), 0.6 * u(rng), 0.0);
     centre.z() = terrain.Height(centre.x(), centre.y()) + r + 0.01 * u(rng);
     const Mat3 R = Eigen::Quaterniond::FromTwoVectors(Vec3::UnitZ(), dir).toRotationMatrix();
-    // The axis clear of the terrain by 1 cm (as in CapsuleBruteForceTest: inside it, g has kinks
-    // and which of them a refinement settles on depends on where it starts).
+    // The axis clear of the terrain by 1 cm, plus the 3 mm the next pose moves (as in
+    // CapsuleBruteForceTest: inside the terrain, g has kinks and which of them a refinement
+    // settles on depends on where it starts).
     bool clear = true;
     for (int k = 0; k <= 100; ++k) {
       const Vec3 p = centre + (k / 50.0 - 1.0) * hl * dir;
