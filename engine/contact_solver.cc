@@ -1275,9 +1275,11 @@ constexpr double kMaxExtrapolationFactor = 20.0;  // rho / (1 - rho) at rho = 0.
 // sweeps is taken back (the impulses it started from restored) and the step extrapolates no
 // more: from where it landed the sweeps can settle into a cycle that the plain sweeps from its
 // starting point do not (seen on rough ground in
-// ContactTest.ExtrapolationReachesTheSameVelocitiesInFewerSweeps: a kneeling robot's leg group,
-// the residual stuck at 1.6e-4 N s for the remaining 490 sweeps after an extrapolation at sweep
-// 7, where the plain sweeps converged). 2.5 % of the rough probe's extrapolations are taken back.
+// ContactTest.ExtrapolationReachesTheSameVelocitiesInFewerSweeps under the trajectories of a
+// collision change since reverted, 08e5595: a kneeling robot's leg group, the residual stuck at
+// 1.6e-4 N s for the remaining 490 sweeps after an extrapolation at sweep 7, where the plain
+// sweeps converged; in another build the same step ended at 0.099 N s even with this, so it is
+// a safeguard, not a cure). 2.5 % of the rough probe's extrapolations are taken back.
 constexpr int kExtrapolationCheckSweeps = 6;
 
 // Adds factor (lambda - before) to every block's impulse, projected into its cone.
