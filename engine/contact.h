@@ -137,8 +137,11 @@ struct ContactSolverWorkspace {
   std::array<Contact, kMaxContacts> previous;
   std::array<Vec3, kMaxContacts> previous_impulse_W;
   int num_previous = 0;
-  int iterations = 0;     // Gauss-Seidel sweeps used in the last step
-  double residual = 0.0;  // largest impulse change in the last sweep (N s)
+  int iterations = 0;      // Gauss-Seidel sweeps used in the last step
+  double residual = 0.0;   // largest impulse change in the last sweep (N s)
+  int extrapolations = 0;  // geometric extrapolations taken in the last solve
+  bool fell_back = false;  // a solve of the last step extrapolated, missed the tolerance and
+                           // was done again without extrapolating (engine/step.cc)
 };
 
 inline void ContactSet::Add(const Contact& c) {

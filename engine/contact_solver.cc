@@ -1274,13 +1274,19 @@ constexpr double kMaxExtrapolationFactor = 20.0;  // rho / (1 - rho) at rho = 0.
 // An extrapolation whose sweeps have not halved the residual it was taken at within this many
 // sweeps is taken back (the impulses it started from restored) and the step extrapolates no
 // more: from where it landed the sweeps can settle into a cycle that the plain sweeps from its
-// starting point do not (seen on rough ground in
-// ContactTest.ExtrapolationReachesTheSameVelocitiesInFewerSweeps under the trajectories of a
-// collision change since reverted, 08e5595: a kneeling robot's leg group, the residual stuck at
-// 1.6e-4 N s for the remaining 490 sweeps after an extrapolation at sweep 7, where the plain
-// sweeps converged; in another build the same step ended at 0.099 N s even with this, so it is
-// a safeguard, not a cure). 2.5 % of the rough probe's extrapolations are taken back.
+// starting point do not. Further extrapolations before that check belong to the first one's
+// chain and are judged with it: when each started a check of its own, a chain every
+// kExtrapolationGap sweeps, each jump raising the residual 3-4 fold, never came to one (the rough
+// probe: 1-9 steps in 80k, on rough, stairs and flat, whose plain sweeps converge in 20-50 ended
+// at 0.03-1.7 N s after contact_iterations sweeps).
 constexpr int kExtrapolationCheckSweeps = 6;
+// A solve that has extrapolated and then gone this many sweeps without a new lowest residual is
+// given up: the step solves again from the start without extrapolation (engine/step.cc), so it
+// converges wherever the plain sweeps do, unless the extrapolated sweeps were still making
+// progress at contact_iterations (1 step in 320k of the probe, whose plain sweeps took 499). Most
+// of the steps given up are ones that the plain sweeps do not converge on either; for them this
+// bounds what the first try costs.
+constexpr int kExtrapolationStallSweeps = 25;
 
 // Adds factor (lambda - before) to every block's impulse, projected into its cone.
 void ExtrapolateImpulses(const std::array<Vec3, kMaxConstraints>& before, double factor,
@@ -1300,10 +1306,11 @@ void ExtrapolateImpulses(const std::array<Vec3, kMaxConstraints>& before, double
   }
 }
 
-VecV SolveConstraints(const Model& model, Data* data) {
+VecV SolveConstraints(const Model& model, Data* data, bool allow_extrapolation) {
   ContactSolverWorkspace& ws = data->solver;
   ws.iterations = 0;
   ws.residual = 0.0;
+  ws.extrapolations = 0;
   if (ws.num_blocks == 0) return VecV::Zero();
   // The residuals of the last kLegGroupTrendSpan sweeps, sweep k's at k % kLegGroupTrendSpan.
   std::array<double, kLegGroupTrendSpan> recent{};
@@ -1312,12 +1319,15 @@ VecV SolveConstraints(const Model& model, Data* data) {
   std::array<Vec3, kMaxConstraints> before;
   double ratio = 0.0, previous_ratio = 0.0;
   int last_extrapolation = -kExtrapolationGap;
-  bool extrapolate = model.options.contact_extrapolation;
+  bool extrapolate = model.options.contact_extrapolation && allow_extrapolation;
   // The impulses the last extrapolation started from and the residual it was taken at, until
   // its check (kExtrapolationCheckSweeps).
   std::array<Vec3, kMaxConstraints> rollback;
   double rollback_residual = 0.0;
   bool check_pending = false;
+  int check_sweep = 0;
+  double lowest_residual = std::numeric_limits<double>::infinity();
+  int lowest_sweep = 0;
   bool grouped = false;      // leg groups with the full mode search
   bool early_group = false;  // leg groups formed early, the last mode only (kLegGroupEarlySweeps)
   for (int sweep = 0; sweep < model.options.contact_iterations; ++sweep) {
@@ -1423,28 +1433,42 @@ VecV SolveConstraints(const Model& model, Data* data) {
     ws.iterations = sweep + 1;
     ws.residual = largest;
     if (largest <= model.options.contact_tolerance) break;
+    if (largest < lowest_residual) {
+      lowest_residual = largest;
+      lowest_sweep = sweep;
+    } else if (ws.extrapolations > 0 && sweep - lowest_sweep >= kExtrapolationStallSweeps) {
+      break;
+    }
     previous_ratio = ratio;
     ratio = sweep > 0 ? largest / previous_residual : 0.0;
-    if (check_pending && sweep - last_extrapolation >= kExtrapolationCheckSweeps) {
+    if (check_pending && largest <= 0.5 * rollback_residual) {
+      check_pending = false;  // passed
+    } else if (check_pending && sweep - check_sweep >= kExtrapolationCheckSweeps) {
       check_pending = false;
-      if (largest > 0.5 * rollback_residual) {
-        for (int i = 0; i < ws.num_blocks; ++i) {
-          ConstraintBlock& blk = ws.blocks[i];
-          Accumulate(blk, rollback[i] - blk.lambda, &ws);
-          blk.lambda = rollback[i];
-        }
-        extrapolate = false;
-        continue;
+      for (int i = 0; i < ws.num_blocks; ++i) {
+        ConstraintBlock& blk = ws.blocks[i];
+        Accumulate(blk, rollback[i] - blk.lambda, &ws);
+        blk.lambda = rollback[i];
       }
+      extrapolate = false;
+      lowest_residual = std::numeric_limits<double>::infinity();
+      continue;
     }
     if (may_extrapolate && sweep - last_extrapolation >= kExtrapolationGap &&
         ratio >= kMinExtrapolationRatio && ratio <= kMaxExtrapolationRatio &&
         std::abs(ratio - previous_ratio) < kExtrapolationAgreement) {
-      for (int i = 0; i < ws.num_blocks; ++i) rollback[i] = ws.blocks[i].lambda;
-      rollback_residual = largest;
-      check_pending = true;
+      // An extrapolation while the last one's check is pending belongs to its chain: the check
+      // stays that of the chain's first one (with each taking over, extrapolations every
+      // kExtrapolationGap sweeps would never come to a check).
+      if (!check_pending) {
+        for (int i = 0; i < ws.num_blocks; ++i) rollback[i] = ws.blocks[i].lambda;
+        rollback_residual = largest;
+        check_sweep = sweep;
+        check_pending = true;
+      }
       ExtrapolateImpulses(before, std::min(kMaxExtrapolationFactor, ratio / (1.0 - ratio)), &ws);
       last_extrapolation = sweep;
+      ++ws.extrapolations;
     }
   }
   // The sums the sweeps kept, w = sum_i W_i lambda_i and y_l = sum Jl_i^T lambda_i, are the

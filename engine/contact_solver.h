@@ -31,10 +31,14 @@ void BuildConstraints(const Model& model, const VecV& v_free, Data* data);
 /// while (a foot and its shank on one rigid body can make them cycle; engine/contact.h). Where
 /// the sweeps converge slowly at a steady ratio, the impulses jump ahead along that geometric
 /// convergence, projected into their cones (model.options.contact_extrapolation), and the sweeps
-/// go on from there to the same stopping test.
+/// go on from there to the same stopping test. A solve that has extrapolated and then stalls (no
+/// new lowest residual for a while) stops early, unconverged: the step then solves again without
+/// extrapolation (engine/step.cc). allow_extrapolation = false turns it off for this solve,
+/// whatever model.options says. data->solver reports the sweeps, the last residual and the
+/// extrapolations taken.
 /// Returns the velocity change the impulses make, H^-1 J^T lambda (kNv x 1), with H factored in
 /// data->factor.
-VecV SolveConstraints(const Model& model, Data* data);
+VecV SolveConstraints(const Model& model, Data* data, bool allow_extrapolation = true);
 
 /// The pseudo-velocity that pushes penetrating contacts out by penetration_recovery of their
 /// depth beyond penetration_slop (normal rows only, split from the velocities so that no kinetic

@@ -42,7 +42,9 @@ struct Options {
   double dt = 0.005;                  // physics time step (s)
   Vec3 gravity{0.0, 0.0, -9.81};      // in W (m/s^2)
   double friction = 0.8;              // Coulomb friction coefficient of the terrain (default)
-  int contact_iterations = 500;       // Gauss-Seidel sweeps of the contact solver (max)
+  int contact_iterations = 500;       // Gauss-Seidel sweeps of the contact solver (max, per
+                                      // solve: a step whose extrapolated solve fails solves
+                                      // once more without, engine/step.cc)
   double contact_tolerance = 1e-6;    // stop when no impulse changes by more than this (N s);
                                       // weight x dt is 2.6 N s at dt 5 ms
   bool contact_extrapolation = true;  // jump ahead along a slow sweeps' geometric convergence

@@ -110,6 +110,7 @@ void StepImpl(const Model& model, const terrains::Heightfield* terrain, Data* da
   // (in practice 0 or 1).
   AffineJointTorque motor;
   VecV v_next;
+  data->solver.fell_back = false;
   VecJ a_joint;
   const auto solve = [&] {
     motor = pd;
@@ -124,7 +125,24 @@ void StepImpl(const Model& model, const terrains::Heightfield* terrain, Data* da
       BuildConstraints(model, v_free, data);
       v_next = v_free;
       if (data->solver.num_blocks > 0) {
-        v_next += SolveConstraints(model, data);
+        VecV dv = SolveConstraints(model, data);
+        // The extrapolation can land the sweeps where they cycle although the plain sweeps from
+        // the same warm start converge: a solve that extrapolated and stopped early unconverged
+        // (it stalled) is done again from the start without, the same bits as with
+        // contact_extrapolation off. Most of these are steps that the plain sweeps do not
+        // converge on either (the rough probe: 7-11 steps in 80k, stairs 20-45). One that spent
+        // all of contact_iterations is not: it was still making progress, and those steps would
+        // pay the iterations twice.
+        if (data->solver.residual > model.options.contact_tolerance &&
+            data->solver.extrapolations > 0 &&
+            data->solver.iterations < model.options.contact_iterations) {
+          const int first = data->solver.iterations;
+          BuildConstraints(model, v_free, data);
+          dv = SolveConstraints(model, data, /*allow_extrapolation=*/false);
+          data->solver.iterations += first;
+          data->solver.fell_back = true;
+        }
+        v_next += dv;
       }
       a_joint = (v_next.tail<kNumJoints>() - data->v.tail<kNumJoints>()) / dt;
       const VecJ tau = motor.At(a_joint);

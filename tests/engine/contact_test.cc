@@ -568,6 +568,58 @@ TEST(ContactTest, ExtrapolationReachesTheSameVelocitiesInFewerSweeps) {
   EXPECT_LT(sweeps_with, 0.8 * sweeps_plain);
 }
 
+// Wherever the plain sweeps converge, the extrapolated solve converges too: an extrapolation
+// chain that has not halved the residual within its check is taken back, and a solve that
+// stalls after extrapolating is done again from the start without extrapolation
+// (engine/step.cc). Robots walk randomly on rough and stair tiles (as the
+// throughput bench; reset when fallen) and each step is also taken from the same state without
+// extrapolation. Before the chain check (contact_solver.cc, kExtrapolationCheckSweeps) and the
+// second solve, 1-9 steps in 80k whose plain sweeps converge in 20-50 ended at 0.03-1.7 N s.
+TEST(ContactTest, ExtrapolatedSolvesConvergeWhereverThePlainSweepsDo) {
+  Model with = robots::AnymalC();
+  Model plain = with;
+  plain.options.contact_extrapolation = false;
+  int checked = 0, fallbacks = 0, converged_fallbacks = 0, extrapolated = 0;
+  for (terrains::TerrainType type :
+       {terrains::TerrainType::kRough, terrains::TerrainType::kStairsUp}) {
+    const terrains::Heightfield terrain = Hardest(type, 11);
+    std::mt19937_64 rng(23);
+    std::uniform_real_distribution<double> spot(-2.0, 2.0);
+    for (int robot = 0; robot < 40; ++robot) {
+      const double dx = spot(rng), dy = spot(rng);
+      Data d = StandingRobot(with, terrain, dx, dy);
+      for (int i = 0; i < 2000; ++i) {
+        const Mat3 R = BaseRotation(d.q);
+        if (d.q[2] - terrain.Height(d.q[0], d.q[1]) < 0.2 || R(2, 2) < 0.5) {
+          d = StandingRobot(with, terrain, dx, dy);
+        }
+        if (i % 4 == 0) RandomTargets(with, &rng, &d);
+        Data reference = d;
+        Step(plain, terrain, &reference);
+        Step(with, terrain, &d);
+        const bool converged = d.solver.residual <= with.options.contact_tolerance;
+        if (d.solver.extrapolations > 0 || d.solver.fell_back) ++extrapolated;
+        if (d.solver.fell_back) {
+          ++fallbacks;
+          if (converged) ++converged_fallbacks;
+        }
+        if (reference.solver.residual <= plain.options.contact_tolerance) {
+          ++checked;
+          ASSERT_TRUE(converged) << terrains::TerrainTypeName(type) << " robot " << robot
+                                 << " step " << i << ": plain " << reference.solver.iterations
+                                 << " sweeps, extrapolated " << d.solver.iterations << ", residual "
+                                 << d.solver.residual;
+        }
+        d = reference;  // go on from the plain solve, so that both see the same states
+      }
+    }
+  }
+  std::printf(
+      "%d steps converged plainly, %d extrapolated, %d solved again (%d of them converged)\n",
+      checked, extrapolated, fallbacks, converged_fallbacks);
+  EXPECT_GT(extrapolated, 1000);
+}
+
 // SolveConstraints returns the velocity change from the sums its sweeps accumulate
 // (SolveMassMatrixFromForward): it must equal H^-1 J^T lambda formed from the blocks' own rows
 // and impulses, on the contact sets of rough and stair terrain (foot groups and joint limits
