@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <span>
 #include <utility>
 
 #include "engine/foot_collision.h"
@@ -600,17 +601,21 @@ double HermiteMinimum(const CapsuleSample& lo, const CapsuleSample& hi) {
 
 // A minimum of g in [lo.t, hi.t], where g'(lo) < 0 < g'(hi): Illinois-type regula falsi on g'
 // (superlinear at a smooth minimum; a kink of g, where g' jumps, is a root of g' as well), its
-// first point the minimum of the cubic Hermite interpolant of the bracketing samples
-// (HermiteMinimum: g's values as well as its slopes; on the rough throughput bench 4.2
+// first point `hint` when that lies inside the bracket (where the capsule touched in the last
+// step, CollideCapsule), else the minimum of the cubic Hermite interpolant of the bracketing
+// samples (HermiteMinimum: g's values as well as its slopes; on the rough throughput bench 4.2
 // evaluations per refinement instead of 5.3, the rough probe 1.5 % faster; from the cubic at every
 // step, without Illinois' halving, it took 5.6), the best sample seen returned, and the final
 // bracket in *lo_end, *hi_end (the bracket may hold more than one minimum; the refinement converges
-// to one of them). It stops early once g cannot fall below `margin` inside the bracket (g is
+// to one of them). It stops once a sample's |g'| times the bracket's width is below
+// kRefineTolerance (bounding the part of the bracket on the minimum's side of the sample instead
+// took 5 % fewer queries, but left |n . axis| at up to 1.6e-4 at smooth minima, beyond
+// kExposedAxial), or early once g cannot fall below `margin` inside the bracket (g is
 // `length`-Lipschitz in t): no sample it could still take would be a contact or replace a best
 // sample that is one. Half the refinements on the rough bench end above the margin (a shank's
 // lowest part passing over a bump), most of them clear of it after one or two iterations.
 CapsuleSample RefineMinimum(const CapsuleSegment& seg, CapsuleSample lo, CapsuleSample hi,
-                            double length, double margin, CapsuleSample* lo_end,
+                            double length, double margin, double hint, CapsuleSample* lo_end,
                             CapsuleSample* hi_end) {
   CapsuleSample best = lo.g <= hi.g ? lo : hi;
   double dlo = lo.dg, dhi = hi.dg;  // derivatives as used by the secant (Illinois-halved)
@@ -619,8 +624,8 @@ CapsuleSample RefineMinimum(const CapsuleSegment& seg, CapsuleSample lo, Capsule
     const double w = hi.t - lo.t;
     double t = lo.t - dlo * w / (dhi - dlo);
     if (it == 0) {
-      const double t_cubic = HermiteMinimum(lo, hi);
-      if (!std::isnan(t_cubic)) t = t_cubic;
+      const double first = hint > lo.t && hint < hi.t ? hint : HermiteMinimum(lo, hi);
+      if (!std::isnan(first)) t = first;
     }
     // Keep the point strictly inside the bracket (a secant point at an end would not shrink it).
     t = std::clamp(t, lo.t + 1e-3 * w, hi.t - 1e-3 * w);
@@ -678,8 +683,13 @@ bool MayHideMinimum(const CapsuleSample& lo, const CapsuleSample& hi, double len
 // of the same valley) and is refined there. Intervals that may hide a minimum (MayHideMinimum)
 // are bisected, up to kMaxSplits times.
 struct MinimumScan {
-  MinimumScan(const CapsuleSegment& segment, double segment_length, double detection_margin)
-      : seg(segment), length(segment_length), margin(detection_margin) {}
+  MinimumScan(const CapsuleSegment& segment, double segment_length, double detection_margin,
+              std::span<const Contact> previous_contacts, int shape)
+      : seg(segment),
+        length(segment_length),
+        margin(detection_margin),
+        previous(previous_contacts),
+        shape_index(shape) {}
 
   const CapsuleSegment& seg;
   double length;  // of the segment (m)
@@ -688,6 +698,26 @@ struct MinimumScan {
   CapsuleSample last_descending;                        // valid while descending
   std::array<CapsuleSample, kMaxCapsuleMinima> minima;  // refined, the deepest kept
   int num_minima = 0;
+  // Hints: where the capsule's contacts of the last step (`previous` on shape_index) lie along
+  // it now, p + r n back on its axis as t; a bracket holding one is refined from there. Found at
+  // the first refinement (a scan that refines nothing, most of them, does not look). A capsule
+  // resting on the ground has moved little since, so its minima lie close by: on the rough
+  // throughput bench two thirds of the refinements start from one, and the refinements take 3.3
+  // distance queries each instead of 4.2, the same contacts to the refinement's tolerance.
+  std::span<const Contact> previous;
+  int shape_index;
+  bool have_hints = false;
+  std::array<double, kMaxContactsPerShape> hints;
+  int num_hints = 0;
+
+  void FindHints() {
+    have_hints = true;
+    const double inv_length2 = 1.0 / seg.ab.squaredNorm();
+    for (const Contact& c : previous) {
+      if (c.shape != shape_index || num_hints == kMaxContactsPerShape) continue;
+      hints[num_hints++] = (c.p_W + seg.radius * c.n_W - seg.a).dot(seg.ab) * inv_length2;
+    }
+  }
 
   void Feed(const CapsuleSample& s) {
     if (s.dg < -kLevelSlope) {
@@ -706,8 +736,13 @@ struct MinimumScan {
   // and past it the deep one on the top edge (gap 0.9 against 0.2 cm); the refinement took the
   // first, the shank got no contact on the edge and sank 1.6 cm into it within two steps.
   void Refine(const CapsuleSample& lo, const CapsuleSample& hi, int splits) {
+    if (!have_hints) FindHints();
+    double hint = std::numeric_limits<double>::quiet_NaN();
+    for (int k = 0; k < num_hints && std::isnan(hint); ++k) {
+      if (hints[k] > lo.t && hints[k] < hi.t) hint = hints[k];
+    }
     CapsuleSample lo_end, hi_end;
-    Keep(RefineMinimum(seg, lo, hi, length, margin, &lo_end, &hi_end));
+    Keep(RefineMinimum(seg, lo, hi, length, margin, hint, &lo_end, &hi_end));
     Hidden(lo, lo_end, splits);
     Hidden(hi_end, hi, splits);
   }
@@ -815,10 +850,12 @@ struct CapsulePoint {
 // kCapsuleMergeLength along the segment with similar normals (kCapsuleMergeCos) merged.
 // margin: the shape's detection margin (ShapeMargin), contact_margin its part without the
 // speculative travel; z_top: the terrain's maximum over the capsule's footprint (its world AABB,
-// xy grown by the margin), as CollideBodies culled it with.
+// xy grown by the margin), as CollideBodies culled it with; previous: the last step's contacts
+// (ContactSolverWorkspace::previous), whose points on this shape are the refinement's hints.
 void CollideCapsule(const CollisionShape& shape, int shape_index, const Transform& X_WS,
                     double margin, double contact_margin, double z_top,
-                    const terrains::Heightfield& terrain, ContactSet* contacts) {
+                    const terrains::Heightfield& terrain, std::span<const Contact> previous,
+                    ContactSet* contacts) {
   const double r = shape.radius;
   // A capsule whose speculative travel exceeds its radius (ShapeMargin) turns or shifts in the
   // step by more than the linearised contacts at its minima hold: every scan sample within the
@@ -902,7 +939,7 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
   // and the rough probe 1.2 % faster). Then the minima and the ends (if sampled) become contact
   // candidates.
   if (!X_WS.p.allFinite() || !axis.allFinite()) return;
-  MinimumScan scan(seg, length, margin);
+  MinimumScan scan(seg, length, margin, previous, shape_index);
   // Line contacts' far ends between consecutive samples s0, s1 (FaceBoundary): where one lies on
   // a planar face within the margin, nearly parallel to it, and the other's nearest feature is
   // different.
@@ -1018,8 +1055,10 @@ void CollideBodies(const Model& model, const terrains::Heightfield& terrain, con
     const double z_top = terrain.MaxHeight(lo.x(), lo.y(), hi.x(), hi.y());
     if (lo.z() > z_top + margin) continue;
     if (shape.type == CollisionShape::Type::kCapsule) {
-      CollideCapsule(shape, s, X_WS, margin, model.options.contact_margin, z_top, terrain,
-                     contacts);
+      CollideCapsule(
+          shape, s, X_WS, margin, model.options.contact_margin, z_top, terrain,
+          std::span<const Contact>(data.solver.previous.data(), data.solver.num_previous),
+          contacts);
     } else {
       CollideBox(shape, s, X_WS, margin, lo, hi, z_top, terrain, contacts);
     }

@@ -23,9 +23,10 @@
 //      minimum from the interpolant).
 //   2. Local minima: between the last sample where g descends and the next where it rises, the
 //      minimum is refined by a safeguarded (Illinois) regula falsi on g' (at most 12 more distance
-//      queries; a kink of g, where g' jumps, is found the same way). A bracket can hold two (one
-//      on each of two edges, a crease between them): the parts of it the refinement's final
-//      bracket left out are examined as in 1.
+//      queries; a kink of g, where g' jumps, is found the same way), from where one of the
+//      capsule's contacts of the last step lies along it now if one lies in the bracket. A bracket
+//      can hold two (one on each of two edges, a crease between them): the parts of it the
+//      refinement's final bracket left out are examined as in 1.
 //   3. Contact points: each minimum and each end with g < margin (for a capsule whose
 //      speculative travel exceeds its radius, every sample with g < margin as well: it may turn
 //      in the step by more than contacts at its minima hold), and each far end of a line
@@ -110,7 +111,8 @@ inline constexpr double kMaxSpeculativeTravel = 0.1;
 /// `contacts` (Contact::shape = shape index, body = its body, leg = -1; p_W the deepest point of
 /// the robot shape, n_W the unit normal from the terrain into the robot, depth > 0 overlapping,
 /// down to minus the shape's margin (see the file comment) for gaps within it). Needs data.X_WB
-/// and data.v_body (ForwardKinematics). Never allocates.
+/// and data.v_body (ForwardKinematics); data.solver.previous, the last step's contacts, only
+/// picks where the capsules' refinements start. Never allocates.
 void CollideBodies(const Model& model, const terrains::Heightfield& terrain, const Data& data,
                    ContactSet* contacts);
 

@@ -879,6 +879,85 @@ TEST_P(CapsuleBruteForceTest, DeepestDepthMatchesAndNoPenetrationIsMissed) {
 
 INSTANTIATE_TEST_SUITE_P(ValleyAndRoughField, CapsuleBruteForceTest, ::testing::Values(0, 1));
 
+// The capsule refinement starts from where the last step's contacts on the capsule lie
+// (data.solver.previous): that changes the path (the last bits of the answers differ), not the
+// contacts. Capsules near the random rough field, each collided at a pose and again 2 mm and
+// 0.01 rad away, with the first pose's contacts as the last step's, with garbage ones (random
+// points and normals, a NaN), and with none: the same contacts to the refinement's tolerance,
+// wherever the capsule's axis is clear of the terrain.
+TEST(BodyCollisionTest, CapsuleRefinementHintsChangeThePathNotTheContacts) {
+  const Heightfield terrain = RoughField(0.1, 0.04, 11);
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int compared = 0, differing_bits = 0;
+  for (int trial = 0; trial < 600; ++trial) {
+    const double r = 0.0275 + 0.0125 * u(rng), hl = 0.08 + 0.04 * u(rng);
+    const double yaw = M_PI * u(rng), pitch = 0.5 * u(rng);
+    const Vec3 dir(std::cos(yaw) * std::cos(pitch), std::sin(yaw) * std::cos(pitch),
+                   std::sin(pitch));
+    Vec3 centre(0.6 * u(rng), 0.6 * u(rng), 0.0);
+    centre.z() = terrain.Height(centre.x(), centre.y()) + r + 0.01 * u(rng);
+    const Mat3 R = Eigen::Quaterniond::FromTwoVectors(Vec3::UnitZ(), dir).toRotationMatrix();
+    // The axis clear of the terrain by 1 cm, plus the 3 mm the next pose moves (as in
+    // CapsuleBruteForceTest: inside the terrain, g has kinks and which of them a refinement
+    // settles on depends on where it starts).
+    bool clear = true;
+    for (int k = 0; k <= 100; ++k) {
+      const Vec3 p = centre + (k / 50.0 - 1.0) * hl * dir;
+      clear = clear && p.z() - terrain.Height(p.x(), p.y()) > 0.01 + 0.003;
+    }
+    if (!clear) continue;
+    const Model model = ModelWith({Capsule(r, hl, Transform::Identity())});
+    Data data(model);
+    data.X_WB[0] = Pose(R, centre);
+    ContactSet first;
+    CollideBodies(model, terrain, data, &first);
+    if (first.count == 0) continue;
+    // The next pose, and its contacts without hints.
+    data.X_WB[0] = Pose(AxisAngle(Vec3(u(rng), u(rng), u(rng)).normalized(), 0.01) * R,
+                        centre + 0.002 * Vec3(u(rng), u(rng), u(rng)).normalized());
+    ContactSet plain;
+    CollideBodies(model, terrain, data, &plain);
+    const auto with_previous = [&](const std::vector<Contact>& previous) {
+      data.solver.num_previous = static_cast<int>(previous.size());
+      std::copy(previous.begin(), previous.end(), data.solver.previous.begin());
+      ContactSet hinted;
+      CollideBodies(model, terrain, data, &hinted);
+      data.solver.num_previous = 0;
+      return hinted;
+    };
+    std::vector<Contact> garbage(3);
+    for (Contact& c : garbage) {
+      c.shape = 0;
+      c.p_W = centre + 0.3 * Vec3(u(rng), u(rng), u(rng));
+      c.n_W = Vec3(u(rng), u(rng), u(rng)).normalized();
+    }
+    garbage[2].p_W.x() = std::numeric_limits<double>::quiet_NaN();
+    for (const ContactSet& hinted :
+         {with_previous(
+              std::vector<Contact>(first.contacts.begin(), first.contacts.begin() + first.count)),
+          with_previous(garbage)}) {
+      ASSERT_EQ(hinted.count, plain.count) << "trial " << trial;
+      ++compared;
+      bool same_bits = true;
+      for (int k = 0; k < plain.count; ++k) {
+        const Contact &a = plain.contacts[k], &b = hinted.contacts[k];
+        // The refinement bounds the gap at its minimum (to 1e-7 m), not where along a nearly
+        // level minimum it stops: there the normal turns with the surface's curvature over the
+        // spread (up to 2.5e-4 rad seen here), the point moves along the axis by tens of um.
+        EXPECT_NEAR(a.depth, b.depth, 1e-6) << "trial " << trial;
+        EXPECT_LT((a.n_W - b.n_W).norm(), 1e-3) << "trial " << trial;
+        EXPECT_LT((a.p_W - b.p_W).norm(), 1e-4) << "trial " << trial;
+        same_bits = same_bits && a.depth == b.depth && a.p_W == b.p_W;
+      }
+      if (!same_bits) ++differing_bits;
+    }
+  }
+  std::printf("%d hinted collisions compared, %d not the same bits\n", compared, differing_bits);
+  EXPECT_GE(compared, 300);
+  EXPECT_GE(differing_bits, compared / 5);  // the hints are read
+}
+
 TEST(BodyCollisionTest, YawedCapsuleEndPushedIntoBlockyRiserGetsHorizontalNormal) {
   const double r = 0.04, hl = 0.12, push = 0.01, yaw = 0.3;
   // Horizontal axis at `yaw` from the riser's line (y), its +x end `push` into the riser.
