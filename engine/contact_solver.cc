@@ -1276,9 +1276,9 @@ constexpr double kMaxExtrapolationFactor = 20.0;  // rho / (1 - rho) at rho = 0.
 // more: from where it landed the sweeps can settle into a cycle that the plain sweeps from its
 // starting point do not. Further extrapolations before that check belong to the first one's
 // chain and are judged with it: when each started a check of its own, a chain every
-// kExtrapolationGap sweeps, each jump raising the residual 3-4 fold, never came to one (the rough
-// probe: 1-9 steps in 80k, on rough, stairs and flat, whose plain sweeps converge in 20-50 ended
-// at 0.03-1.7 N s after contact_iterations sweeps).
+// kExtrapolationGap sweeps, each jump raising the residual 3-4 fold, never came to one (the
+// probe's random targets: 0-9 steps in 80k, on rough, stairs and flat, whose plain sweeps
+// converge, mostly in 11-50, ended at 3e-6 - 1.7 N s after contact_iterations sweeps).
 constexpr int kExtrapolationCheckSweeps = 6;
 // A solve that has extrapolated and then gone this many sweeps without a new lowest residual is
 // given up: the step solves again from the start without extrapolation (engine/step.cc), so it

@@ -574,7 +574,8 @@ TEST(ContactTest, ExtrapolationReachesTheSameVelocitiesInFewerSweeps) {
 // (engine/step.cc). Robots walk randomly on rough and stair tiles (as the
 // throughput bench; reset when fallen) and each step is also taken from the same state without
 // extrapolation. Before the chain check (contact_solver.cc, kExtrapolationCheckSweeps) and the
-// second solve, 1-9 steps in 80k whose plain sweeps converge in 20-50 ended at 0.03-1.7 N s.
+// second solve, 0-9 steps in 80k whose plain sweeps converge (mostly in 11-50) ended at 3e-6 -
+// 1.7 N s after all the sweeps.
 TEST(ContactTest, ExtrapolatedSolvesConvergeWhereverThePlainSweepsDo) {
   Model with = robots::AnymalC();
   Model plain = with;
