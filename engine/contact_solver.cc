@@ -1320,8 +1320,9 @@ VecV SolveConstraints(const Model& model, Data* data, bool allow_extrapolation) 
   double ratio = 0.0, previous_ratio = 0.0;
   int last_extrapolation = -kExtrapolationGap;
   bool extrapolate = model.options.contact_extrapolation && allow_extrapolation;
-  // The impulses the last extrapolation started from and the residual it was taken at, until
-  // its check (kExtrapolationCheckSweeps).
+  // The impulses the pending chain's first extrapolation started from, the residual it was taken
+  // at and its sweep, until the chain's check (kExtrapolationCheckSweeps); the lowest residual
+  // since the start or the last rollback, and its sweep (kExtrapolationStallSweeps).
   std::array<Vec3, kMaxConstraints> rollback;
   double rollback_residual = 0.0;
   bool check_pending = false;
