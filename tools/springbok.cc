@@ -33,13 +33,20 @@ namespace {
 int RunBench(const ThroughputConfig& config, const std::string& robot,
              const std::vector<std::string>& terrain_specs, const std::vector<double>& dts) {
   const engine::Model base_model = LoadRobot(robot);
+  char budget[64];
+  if (config.rounds > 0) {
+    std::snprintf(budget, sizeof(budget), "%d rounds of 100 steps per robot", config.rounds);
+  } else {
+    std::snprintf(budget, sizeof(budget), "%.1f s", config.seconds);
+  }
   std::printf(
       "springbok bench: %d x %s standing, random PD targets every %.0f ms, reset on a "
-      "fall, %.1f s per case, seed %llu\n",
-      config.robots, base_model.name.c_str(), 1e3 * config.target_period, config.seconds,
+      "fall, %s per case, seed %llu\n",
+      config.robots, base_model.name.c_str(), 1e3 * config.target_period, budget,
       static_cast<unsigned long long>(config.seed));
-  std::printf("%-18s %8s %8s %12s %12s %15s %8s %25s %8s\n", "terrain", "dt", "threads", "steps",
-              "steps/s", "steps/s/thread", "rounds", "per thread: median round", "resets");
+  std::printf("%-18s %8s %8s %12s %12s %15s %8s %25s %8s %14s %12s\n", "terrain", "dt", "threads",
+              "steps", "steps/s", "steps/s/thread", "rounds", "per thread: median round", "resets",
+              "contacts/step", "sweeps/step");
   for (const std::string& text : terrain_specs) {
     const TerrainSpec spec = ParseTerrainSpec(text);
     terrains::GeneratorParams params;
@@ -54,10 +61,10 @@ int RunBench(const ThroughputConfig& config, const std::string& robot,
         char spread[64];
         std::snprintf(spread, sizeof(spread), "%.0f (%.0f-%.0f)", r.median_round_per_thread,
                       r.min_round_per_thread, r.max_round_per_thread);
-        std::printf("%-18s %8.4f %8d %12lld %12.0f %15.0f %8d %25s %8lld\n", text.c_str(), dt,
-                    r.threads, static_cast<long long>(r.steps), r.steps_per_second,
-                    r.steps_per_second_per_thread, r.rounds, spread,
-                    static_cast<long long>(r.resets));
+        std::printf("%-18s %8.4f %8d %12lld %12.0f %15.0f %8d %25s %8lld %14.3f %12.3f\n",
+                    text.c_str(), dt, r.threads, static_cast<long long>(r.steps),
+                    r.steps_per_second, r.steps_per_second_per_thread, r.rounds, spread,
+                    static_cast<long long>(r.resets), r.contacts_per_step, r.sweeps_per_step);
         std::fflush(stdout);
       }
     }
@@ -115,9 +122,16 @@ int main(int argc, char** argv) {
   bench_cmd->add_option("--robots", bench.robots, "robots stepped side by side")
       ->check(CLI::Range(1, 1 << 16))
       ->capture_default_str();
-  bench_cmd->add_option("--seconds", bench.seconds, "wall-clock seconds per thread count")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
+  CLI::Option* seconds_opt =
+      bench_cmd->add_option("--seconds", bench.seconds, "wall-clock seconds per thread count")
+          ->check(CLI::PositiveNumber)
+          ->capture_default_str();
+  bench_cmd
+      ->add_option("--rounds", bench.rounds,
+                   "fixed work instead of --seconds: this many rounds of 100 steps per robot "
+                   "per thread count")
+      ->check(CLI::Range(1, 1 << 20))
+      ->excludes(seconds_opt);
   bench_cmd->add_option("--threads", bench.threads, "thread counts to measure")
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();

@@ -26,6 +26,8 @@ struct Robot {
   int steps_since_target = 0;
   int steps_since_reset = 0;
   int resets = 0;
+  std::int64_t contacts = 0;  // summed over the steps taken
+  std::int64_t sweeps = 0;
 };
 
 // Puts the robot back in its standing pose, 1 cm above the ground; the collision scratch is kept.
@@ -54,7 +56,10 @@ std::vector<ThroughputResult> MeasureThroughput(const engine::Model& model,
                                                 const terrains::Heightfield& terrain,
                                                 const ThroughputConfig& config) {
   if (config.robots < 1) throw std::invalid_argument("bench: robots must be >= 1");
-  if (!(config.seconds > 0.0)) throw std::invalid_argument("bench: seconds must be > 0");
+  if (config.rounds < 0) throw std::invalid_argument("bench: rounds must be >= 0");
+  if (config.rounds == 0 && !(config.seconds > 0.0)) {
+    throw std::invalid_argument("bench: seconds must be > 0");
+  }
   const int target_steps =
       std::max(1, static_cast<int>(std::lround(config.target_period / model.options.dt)));
   const int episode_steps =
@@ -80,7 +85,8 @@ std::vector<ThroughputResult> MeasureThroughput(const engine::Model& model,
     std::vector<double> round_rates;  // steps/s per thread of each round
     const auto start = std::chrono::steady_clock::now();
     double elapsed = 0.0;
-    while (elapsed < config.seconds) {
+    while (config.rounds > 0 ? static_cast<int>(round_rates.size()) < config.rounds
+                             : elapsed < config.seconds) {
       const auto round_start = std::chrono::steady_clock::now();
       arena.execute([&] {
         oneapi::tbb::parallel_for(0, config.robots, [&](int i) {
@@ -92,6 +98,8 @@ std::vector<ThroughputResult> MeasureThroughput(const engine::Model& model,
             }
             if (r.steps_since_target >= target_steps) SampleTargets(model, &r);
             engine::Step(model, terrain, &r.data);
+            r.contacts += r.data.contacts.count;
+            r.sweeps += r.data.solver.iterations;
             ++r.steps_since_target;
             ++r.steps_since_reset;
           }
@@ -110,7 +118,14 @@ std::vector<ThroughputResult> MeasureThroughput(const engine::Model& model,
     res.wall_seconds = elapsed;
     res.steps_per_second = static_cast<double>(steps) / elapsed;
     res.steps_per_second_per_thread = res.steps_per_second / threads;
-    for (const Robot& r : robots) res.resets += r.resets;
+    std::int64_t contacts = 0, sweeps = 0;
+    for (const Robot& r : robots) {
+      res.resets += r.resets;
+      contacts += r.contacts;
+      sweeps += r.sweeps;
+    }
+    res.contacts_per_step = static_cast<double>(contacts) / static_cast<double>(steps);
+    res.sweeps_per_step = static_cast<double>(sweeps) / static_cast<double>(steps);
     res.rounds = static_cast<int>(round_rates.size());
     std::sort(round_rates.begin(), round_rates.end());
     const std::size_t n = round_rates.size();

@@ -47,6 +47,33 @@ TEST(ThroughputTest, RoundsAddUpAndTheMedianLiesInTheirRange) {
   EXPECT_EQ(results[1].threads, 2);
 }
 
+// Fixed work (config.rounds): the same rounds on any thread count, and since each robot has its
+// own random stream, the same steps: what they held (contacts, solver sweeps) agrees to the bit.
+TEST(ThroughputTest, FixedRoundsSimulateTheSameStepsOnAnyThreadCount) {
+  const engine::Model model = robots::AnymalC();
+  ThroughputConfig config;
+  config.robots = 3;
+  config.rounds = 2;
+  config.seconds = 1e-9;  // ignored: the rounds decide
+  config.threads = {1, 2};
+  const std::vector<ThroughputResult> results =
+      MeasureThroughput(model, Terrain(terrains::TerrainType::kRough), config);
+  ASSERT_EQ(results.size(), 2u);
+  for (const ThroughputResult& r : results) {
+    SCOPED_TRACE(r.threads);
+    EXPECT_EQ(r.rounds, 2);
+    EXPECT_EQ(r.steps, 2 * 3 * 100);
+    // Standing and stepping on rough ground: at least the feet touch it on most steps, and every
+    // step with a contact sweeps at least once.
+    EXPECT_GT(r.contacts_per_step, 2.0);
+    EXPECT_LT(r.contacts_per_step, 40.0);
+    EXPECT_GE(r.sweeps_per_step, 1.0);
+  }
+  EXPECT_EQ(results[0].contacts_per_step, results[1].contacts_per_step);
+  EXPECT_EQ(results[0].sweeps_per_step, results[1].sweeps_per_step);
+  EXPECT_EQ(results[0].resets, results[1].resets);
+}
+
 TEST(ThroughputTest, RejectsEmptyOrNonPositiveSettings) {
   const engine::Model model = robots::AnymalC();
   const terrains::Heightfield flat = Terrain(terrains::TerrainType::kFlat);
@@ -59,6 +86,9 @@ TEST(ThroughputTest, RejectsEmptyOrNonPositiveSettings) {
   EXPECT_THROW(MeasureThroughput(model, flat, config), std::invalid_argument);
   config.seconds = 0.01;
   config.threads = {0};
+  EXPECT_THROW(MeasureThroughput(model, flat, config), std::invalid_argument);
+  config.threads = {1};
+  config.rounds = -1;
   EXPECT_THROW(MeasureThroughput(model, flat, config), std::invalid_argument);
 }
 
