@@ -58,6 +58,38 @@ void FinishBlock(const ArrowFactor& factor, const VecV& v_free, ConstraintBlock*
   if (blk->leg >= 0) blk->c_free.noalias() += blk->Jl * v_free.segment<3>(6 + 3 * blk->leg);
 }
 
+// FinishBlock for a block of one row, a foot's secondary contact (GroupFootContacts): Jb and Jl
+// hold its normal row in row 0 and zeros below. Computes what FinishBlock would for that row
+// (W's first column, K's first row, G(0, 0), c_free.x()) and zeros for the rest, which nothing
+// reads for a one-row block but products with it. A foot's secondaries on the rough throughput
+// bench (2.7 a step against 3.9 primaries, nearly all of them speculative: a gap within the
+// margin) paid for three rows and a 3 x 3 inverse each.
+void FinishNormalRow(const ArrowFactor& factor, const VecV& v_free, ConstraintBlock* blk) {
+  Eigen::Matrix<double, 1, 6> y = blk->Jb.row(0);
+  blk->K.setZero();
+  double c = blk->Jb.row(0).dot(v_free.head<6>());
+  if (blk->leg >= 0) {
+    y.noalias() -= blk->Jl.row(0) * factor.B_D_inv[blk->leg].transpose();
+    blk->K.row(0).noalias() = blk->Jl.row(0) * factor.D_inv[blk->leg];
+    c += blk->Jl.row(0).dot(v_free.segment<3>(6 + 3 * blk->leg));
+  }
+  // W's column by forward substitution with L = factor.schur_L (FinishBlock).
+  const Mat6& L = factor.schur_L;
+  Vec6 w;
+  for (int r = 0; r < 6; ++r) {
+    double v = y[r];
+    for (int k = 0; k < r; ++k) v -= L(r, k) * w[k];
+    w[r] = v * factor.schur_inv_diag[r];
+  }
+  blk->W.setZero();
+  blk->W.col(0) = w;
+  blk->G.setZero();
+  blk->G(0, 0) = w.squaredNorm();
+  if (blk->leg >= 0) blk->G(0, 0) += blk->K.row(0).dot(blk->Jl.row(0));
+  blk->sliding = false;
+  blk->c_free = Vec3(c, 0.0, 0.0);
+}
+
 // The sweeps' per-block helpers (BlockVelocity, SolveContact, NormalVelocity, Accumulate) are
 // forced inline. Out of line, the Vec3s passed between them and the sweep (24 bytes: results
 // and arguments go through memory) are written as scalars on one side and reloaded as 16-byte
@@ -931,6 +963,15 @@ void SolveLegGroup(const GroupVec& c0, int primary, bool last_mode_only, Contact
   if (blk.leg >= 0) ws->y[blk.leg].noalias() += blk.Jl.transpose() * delta;
 }
 
+// Accumulate for a change d of a one-row block's impulse (a secondary's normal; nothing when it
+// is 0, as for an inactive secondary in most sweeps).
+[[gnu::always_inline]] inline void AccumulateNormal(const ConstraintBlock& blk, double d,
+                                                    ContactSolverWorkspace* ws) {
+  if (d == 0.0) return;
+  ws->w.noalias() += blk.W.col(0) * d;
+  if (blk.leg >= 0) ws->y[blk.leg].noalias() += blk.Jl.row(0).transpose() * d;
+}
+
 // Turns the contact blocks of each foot after its first (the nearest point, CollideFeet adds
 // them nearest first) into that primary's secondaries: normal row only, and the Delassus terms
 // between the group's rows.
@@ -1177,10 +1218,15 @@ void BuildConstraints(const Model& model, const VecV& v_free, Data* data) {
   ws.w.setZero();
   for (Vec3& y : ws.y) y.setZero();
 
+  // Contacts of each foot so far: its second and third (CollideFeet adds a foot's nearest
+  // first) become the first's secondaries in GroupFootContacts, normal row only, and are built so.
+  std::array<int, kNumLegs> foot_contacts{};
   for (int c = 0; c < data->contacts.count; ++c) {
     const Contact& contact = data->contacts.contacts[c];
     ConstraintBlock& blk = ws.blocks[ws.num_blocks++];
-    blk.rows = 3;
+    const int count = contact.leg >= 0 ? ++foot_contacts[contact.leg] : 0;
+    const bool secondary = count >= 2 && count <= kMaxFootContacts;
+    blk.rows = secondary ? 1 : 3;
     blk.contact = c;
     blk.joint = -1;
     blk.leg = LegOfBody(contact.body);
@@ -1192,9 +1238,17 @@ void BuildConstraints(const Model& model, const VecV& v_free, Data* data) {
     Mat36 Jb;
     Mat3 Jl;
     PointJacobian(model, *data, contact.body, contact.p_W, &Jb, &Jl);
-    blk.Jb.noalias() = blk.frame * Jb;
-    blk.Jl.noalias() = blk.frame * Jl;
-    FinishBlock(data->factor, v_free, &blk);
+    if (secondary) {
+      blk.Jb.setZero();
+      blk.Jl.setZero();
+      blk.Jb.row(0).noalias() = contact.n_W.transpose() * Jb;
+      blk.Jl.row(0).noalias() = contact.n_W.transpose() * Jl;
+      FinishNormalRow(data->factor, v_free, &blk);
+    } else {
+      blk.Jb.noalias() = blk.frame * Jb;
+      blk.Jl.noalias() = blk.frame * Jl;
+      FinishBlock(data->factor, v_free, &blk);
+    }
     // Warm start from the nearest previous contact of the same feature: same body point, a
     // normal within about 25 degrees (a foot in a stair corner has a tread and a riser contact
     // 4 cm apart on its sphere; neither may inherit the other's impulse).
@@ -1384,7 +1438,7 @@ VecV SolveConstraints(const Model& model, Data* data, bool allow_extrapolation) 
         for (int a = 0; a < blk.num_secondaries; ++a) {
           ConstraintBlock& sec = ws.blocks[blk.secondaries[a]];
           const double d = next[3 * k + a] - old[3 * k + a];
-          Accumulate(sec, Vec3(d, 0.0, 0.0), &ws);
+          AccumulateNormal(sec, d, &ws);
           sec.lambda.x() = next[3 * k + a];
           largest = std::max(largest, std::abs(d));
         }
@@ -1410,7 +1464,7 @@ VecV SolveConstraints(const Model& model, Data* data, bool allow_extrapolation) 
         for (int a = 0; a < m; ++a) {
           ConstraintBlock& sec = ws.blocks[blk.secondaries[a]];
           const double d = next_s[a] - old_s[a];
-          Accumulate(sec, Vec3(d, 0.0, 0.0), &ws);
+          AccumulateNormal(sec, d, &ws);
           sec.lambda.x() = next_s[a];
           largest = std::max(largest, std::abs(d));
         }
