@@ -8,6 +8,7 @@
 
 #include <array>
 #include <cmath>
+#include <type_traits>
 #include <utility>
 
 namespace springbok::engine {
@@ -24,36 +25,67 @@ class SmallLu {
   /// False if a pivot is zero or not a number (the matrix is singular to working precision or
   /// holds a NaN); the factors are then unusable.
   bool Factor() {
-    for (int k = 0; k < n; ++k) {
+    return WithSize([this](auto m) { return FactorOf(m); });
+  }
+
+  /// x = A^-1 b in place (the first n entries of *b); false if x is not finite.
+  bool Solve(std::array<double, N>* b) const {
+    return WithSize([this, b](auto m) { return SolveOf(m, b); });
+  }
+
+ private:
+  // The leg groups' most frequent sizes (two or three sliding cones, no held rows: n = 2, 3)
+  // with the size a compile-time constant, so that the loops unroll: the same operations in the
+  // same order as for a run-time size, so the same bits. With the run-time loops (and whole
+  // 11-entry rows swapped) the LU was 2 % of the rough probe's instructions.
+  template <typename F>
+  bool WithSize(F&& f) const {
+    switch (n) {
+      case 2:
+        return f(std::integral_constant<int, 2>{});
+      case 3:
+        return f(std::integral_constant<int, 3>{});
+      default:
+        return f(n);
+    }
+  }
+
+  template <typename Size>
+  bool FactorOf(Size size) {
+    const int m = size;
+    for (int k = 0; k < m; ++k) {
       int p = k;
-      for (int r = k + 1; r < n; ++r) {
+      for (int r = k + 1; r < m; ++r) {
         if (std::abs(A[r][k]) > std::abs(A[p][k])) p = r;
       }
       pivot_[k] = p;
       if (!(std::abs(A[p][k]) > 0.0)) return false;
-      if (p != k) std::swap(A[p], A[k]);
+      if (p != k) {
+        for (int c = 0; c < m; ++c) std::swap(A[p][c], A[k][c]);
+      }
       const double inv_pivot = 1.0 / A[k][k];
-      for (int r = k + 1; r < n; ++r) {
+      for (int r = k + 1; r < m; ++r) {
         const double f = A[r][k] * inv_pivot;
         A[r][k] = f;
-        for (int c = k + 1; c < n; ++c) A[r][c] -= f * A[k][c];
+        for (int c = k + 1; c < m; ++c) A[r][c] -= f * A[k][c];
       }
     }
     return true;
   }
 
-  /// x = A^-1 b in place (the first n entries of *b); false if x is not finite.
-  bool Solve(std::array<double, N>* b) const {
+  template <typename Size>
+  bool SolveOf(Size size, std::array<double, N>* b) const {
+    const int m = size;
     std::array<double, N>& x = *b;
     // All the interchanges first: the multipliers were moved with their rows.
-    for (int k = 0; k < n; ++k) std::swap(x[k], x[pivot_[k]]);
-    for (int k = 0; k < n; ++k) {
-      for (int r = k + 1; r < n; ++r) x[r] -= A[r][k] * x[k];
+    for (int k = 0; k < m; ++k) std::swap(x[k], x[pivot_[k]]);
+    for (int k = 0; k < m; ++k) {
+      for (int r = k + 1; r < m; ++r) x[r] -= A[r][k] * x[k];
     }
     bool finite = true;
-    for (int k = n - 1; k >= 0; --k) {
+    for (int k = m - 1; k >= 0; --k) {
       double sum = x[k];
-      for (int c = k + 1; c < n; ++c) sum -= A[k][c] * x[c];
+      for (int c = k + 1; c < m; ++c) sum -= A[k][c] * x[c];
       x[k] = sum / A[k][k];
       finite = finite && std::isfinite(x[k]);
     }
