@@ -448,6 +448,22 @@ struct Feature {
 template <typename Sink>
 void VisitFeatures(const Heightfield& terrain, const Window& w, Sink* sink) {
   const double h = w.h;
+  // Neighbouring smooth cells share their edge's vertices, so a terrain of smooth cells only has
+  // no walls: only the tops are visited (skipping the walls' tests, each of which found none,
+  // took 1.6 % of the rough probe's instructions; the same results).
+  if (terrain.all_smooth()) {
+    Feature f{};
+    f.kind = Feature::Kind::kTop;
+    for (int j = w.j0; j <= w.j1; ++j) {
+      for (int i = w.i0; i <= w.i1; ++i) {
+        f.top = SurfaceOf(terrain, i, j);
+        f.i = i;
+        f.j = j;
+        sink->Top(f, Vec3(w.qx - i * h, w.qy - j * h, w.qz));
+      }
+    }
+    return;
+  }
   const bool cache_rows = w.i1 - w.i0 < kRowCache;
   // The high-y edge heights (z01, z11) of the row below, and the high-x ones (z10, z11) of the
   // cell to the left: the walls need only those.

@@ -90,6 +90,7 @@ Heightfield::Heightfield(int nx, int ny, double cell_size, const Eigen::Vector2d
   const auto [lo, hi] = std::minmax_element(heights_.begin(), heights_.end());
   min_height_ = *lo;
   max_height_ = *hi;
+  all_smooth_ = std::find(modes_.begin(), modes_.end(), Interpolation::kBlocky) == modes_.end();
   BuildMaxTable();
 }
 

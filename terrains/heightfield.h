@@ -108,6 +108,9 @@ class Heightfield {
   Eigen::Vector2d far_corner() const { return VertexPosition(nx_ - 1, ny_ - 1); }
   double min_height() const { return min_height_; }  ///< smallest vertex height [m]
   double max_height() const { return max_height_; }  ///< largest vertex height [m]
+  /// Whether every cell is smooth: the surface is then continuous (no vertical walls anywhere,
+  /// also past the border), a single bilinear patch per cell.
+  bool all_smooth() const { return all_smooth_; }
   /// All vertex heights [m], nx * ny, x fastest.
   std::span<const double> heights() const { return heights_; }
   /// All cell modes, (nx-1) * (ny-1), x fastest.
@@ -131,6 +134,7 @@ class Heightfield {
   std::vector<Interpolation> modes_;  // ((nx-1) x (ny-1)), x fastest
   double min_height_ = 0.0;
   double max_height_ = 0.0;
+  bool all_smooth_ = true;
   // Square sparse table of whole-cell maxima: level k, entry (i, j) is the maximum over cells
   // [i, i + 2^k) x [j, j + 2^k); levels are stacked, each (nx-1) x (ny-1), x fastest.
   int num_levels_ = 0;

@@ -329,6 +329,51 @@ TEST(FootCollisionNearest, LevelTerrainShortcutEqualsTheSearch) {
   }
 }
 
+// A terrain of smooth cells only has no walls, and the searches skip them there
+// (Heightfield::all_smooth). The second terrain is the first with one corner cell, 2 m from the
+// query points, made blocky: it turns the wall tests back on without changing the surface near
+// the queries. Both give the same features: the same distances to 1e-12 m, the points to 1e-10 m
+// (the two searches are compiled differently, and where Newton's last step falls differs by
+// rounding: 7e-12 m seen).
+TEST(FootCollisionNearest, SmoothTerrainSkipsTheWallsWithTheSameResults) {
+  terrains::GeneratorParams params;
+  params.size_x = params.size_y = 4.0;
+  params.difficulty = 1.0;
+  params.seed = 12;
+  const Heightfield smooth = terrains::RandomRough(params);
+  std::vector<Interpolation> modes(smooth.cell_modes().begin(), smooth.cell_modes().end());
+  modes[0] = Interpolation::kBlocky;  // cell (0, 0), at (0, 0)-(0.1, 0.1)
+  const Heightfield mixed(smooth.nx(), smooth.ny(), smooth.cell_size(), smooth.origin(),
+                          std::vector<double>(smooth.heights().begin(), smooth.heights().end()),
+                          modes);
+  ASSERT_TRUE(smooth.all_smooth());
+  ASSERT_FALSE(mixed.all_smooth());
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> uxy(1.5, 2.5), uz(-0.01, 0.06);
+  int multiple = 0;
+  for (int k = 0; k < 500; ++k) {
+    const double x = uxy(rng), y = uxy(rng);
+    const Vec3 c(x, y, smooth.Height(x, y) + uz(rng));
+    SCOPED_TRACE(::testing::Message() << "c = " << c.transpose());
+    const TerrainProximity a = NearestTerrainPoint(smooth, c, 0.05);
+    const TerrainProximity b = NearestTerrainPoint(mixed, c, 0.05);
+    EXPECT_NEAR(a.distance, b.distance, 1e-12);
+    EXPECT_LT((a.p_W - b.p_W).norm(), 1e-10);
+    EXPECT_LT((a.n_W - b.n_W).norm(), 1e-9);
+    std::array<TerrainProximity, kMaxFeatureContacts> fa, fb;
+    const int na = NearestTerrainFeatures(smooth, c, 0.05, &fa);
+    const int nb = NearestTerrainFeatures(mixed, c, 0.05, &fb);
+    ASSERT_EQ(na, nb);
+    multiple += na > 1;
+    for (int m = 0; m < na; ++m) {
+      EXPECT_NEAR(fa[m].distance, fb[m].distance, 1e-12);
+      EXPECT_LT((fa[m].p_W - fb[m].p_W).norm(), 1e-10);
+      EXPECT_LT((fa[m].n_W - fb[m].n_W).norm(), 1e-9);
+    }
+  }
+  EXPECT_GT(multiple, 10);  // valleys: the features beyond the nearest are compared too
+}
+
 TEST(FootCollisionNearest, TwistedSaddleMatchesBruteForce) {
   // One strongly twisted cell (z_XY = -80 /m): beyond ~1 cm from it the squared distance is not
   // convex over the cell.

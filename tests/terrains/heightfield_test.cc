@@ -83,6 +83,17 @@ TEST(HeightfieldTest, BlockyStepIsFlatTopsWithAWall) {
   EXPECT_NEAR(c.fy, 0.5, kTol);
 }
 
+TEST(HeightfieldTest, AllSmoothOnlyWithoutABlockyCell) {
+  const std::vector<double> h(9, 0.2);
+  EXPECT_TRUE(
+      Heightfield(3, 3, 0.1, Eigen::Vector2d::Zero(), h, Interpolation::kSmooth).all_smooth());
+  EXPECT_FALSE(
+      Heightfield(3, 3, 0.1, Eigen::Vector2d::Zero(), h, Interpolation::kBlocky).all_smooth());
+  std::vector<Interpolation> modes(4, Interpolation::kSmooth);
+  modes[3] = Interpolation::kBlocky;
+  EXPECT_FALSE(Heightfield(3, 3, 0.1, Eigen::Vector2d::Zero(), h, modes).all_smooth());
+}
+
 TEST(HeightfieldTest, OutOfRangeClampsToTheEdge) {
   const auto slope = [](double x, double y) { return 0.5 * x - 0.25 * y; };
   const Heightfield hf = Sampled(5, 4, 0.5, {0.0, 0.0}, Interpolation::kSmooth, slope);
