@@ -781,6 +781,20 @@ TerrainProximity NearestTerrainPoint(const Heightfield& terrain, const Vec3& p_W
 int NearestTerrainFeatures(const Heightfield& terrain, const Vec3& p_W, double max_distance,
                            std::array<TerrainProximity, kMaxFeatureContacts>* out) {
   if (!p_W.allFinite()) return 0;
+  // Level everywhere (a flat tile): the one feature point is straight below, the answer the
+  // level-window check below would reach after reading the window's cells (on the flat probe that
+  // was 3.5 % of the step's instructions); inside, the shortest way out is straight up.
+  if (terrain.min_height() == terrain.max_height()) {
+    const double z = terrain.min_height();
+    if (p_W.z() < z) {
+      (*out)[0] = NearestTerrainPoint(terrain, p_W, max_distance);
+      return 1;
+    }
+    const double d = p_W.z() - z;
+    if (!(d < max_distance)) return 0;
+    (*out)[0] = {d, Vec3(p_W.x(), p_W.y(), z), Vec3::UnitZ()};
+    return 1;
+  }
   const Window w = WindowAround(terrain, p_W, max_distance);
   // A level window (every cell's top flat at one height, so no walls either; most of a flat
   // tile): the one feature point is straight below. Checking costs a few cell reads, less than

@@ -302,9 +302,10 @@ TEST(FootCollisionNearest, RandomRoughFieldMatchesBruteForce) {
   }
 }
 
-// On a level terrain NearestTerrainPoint answers straight away; the general search gives the
-// same distance and point. The second terrain is the first with one vertex 2 m away raised, which
-// turns the general search on without changing anything near the query points.
+// On a level terrain NearestTerrainPoint and NearestTerrainFeatures answer straight away; the
+// general searches give the same distance and point. The second terrain is the first with one
+// vertex 2 m away raised, which turns the general search on without changing anything near the
+// query points.
 TEST(FootCollisionNearest, LevelTerrainShortcutEqualsTheSearch) {
   for (const Interpolation mode : {Interpolation::kSmooth, Interpolation::kBlocky}) {
     std::vector<double> h(41 * 41, 0.3);
@@ -325,6 +326,18 @@ TEST(FootCollisionNearest, LevelTerrainShortcutEqualsTheSearch) {
       ASSERT_EQ(a.n_W, Vec3::UnitZ());
       ASSERT_LT((a.n_W - b.n_W).norm(), 1e-15) << p.transpose();
       EXPECT_DOUBLE_EQ(a.distance, p.z() - 0.3);
+      // The feature search: on the level terrain straight away, on the other through its check
+      // that the window around p is level (or, inside, the search above); the same answer.
+      std::array<TerrainProximity, kMaxFeatureContacts> fa, fb;
+      const int na = NearestTerrainFeatures(level, p, 0.04, &fa);
+      const int nb = NearestTerrainFeatures(general, p, 0.04, &fb);
+      ASSERT_EQ(na, nb) << p.transpose();
+      ASSERT_EQ(na, p.z() - 0.3 < 0.04 ? 1 : 0) << p.transpose();
+      if (na == 1) {
+        ASSERT_EQ(fa[0].distance, fb[0].distance) << p.transpose();
+        ASSERT_EQ(fa[0].p_W, fb[0].p_W) << p.transpose();
+        ASSERT_LT((fa[0].n_W - fb[0].n_W).norm(), 1e-15) << p.transpose();
+      }
     }
   }
 }
