@@ -974,7 +974,8 @@ void SolveLegGroup(const GroupVec& c0, int primary, bool last_mode_only, Contact
 
 // Turns the contact blocks of each foot after its first (the nearest point, CollideFeet adds
 // them nearest first) into that primary's secondaries: normal row only, and the Delassus terms
-// between the group's rows.
+// between the group's rows. BuildConstraints applies the same rule (a foot's second and third
+// contacts) when it builds the secondaries as one-row blocks (FinishNormalRow): the two must agree.
 void GroupFootContacts(Data* data) {
   ContactSolverWorkspace& ws = data->solver;
   std::array<int, kNumLegs> primary;
@@ -1219,7 +1220,8 @@ void BuildConstraints(const Model& model, const VecV& v_free, Data* data) {
   for (Vec3& y : ws.y) y.setZero();
 
   // Contacts of each foot so far: its second and third (CollideFeet adds a foot's nearest
-  // first) become the first's secondaries in GroupFootContacts, normal row only, and are built so.
+  // first) become the first's secondaries in GroupFootContacts (the same rule there), normal row
+  // only, and are built so.
   std::array<int, kNumLegs> foot_contacts{};
   for (int c = 0; c < data->contacts.count; ++c) {
     const Contact& contact = data->contacts.contacts[c];

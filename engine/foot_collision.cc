@@ -449,8 +449,8 @@ template <typename Sink>
 void VisitFeatures(const Heightfield& terrain, const Window& w, Sink* sink) {
   const double h = w.h;
   // Neighbouring smooth cells share their edge's vertices, so a terrain of smooth cells only has
-  // no walls: only the tops are visited (skipping the walls' tests, each of which found none,
-  // took 1.6 % of the rough probe's instructions; the same results).
+  // no walls: only the tops are visited (the walls' tests, each of which found none, and their
+  // bookkeeping were 4.4 % of the rough probe's instructions; the same results).
   if (terrain.all_smooth()) {
     Feature f{};
     f.kind = Feature::Kind::kTop;
@@ -783,7 +783,7 @@ int NearestTerrainFeatures(const Heightfield& terrain, const Vec3& p_W, double m
   if (!p_W.allFinite()) return 0;
   // Level everywhere (a flat tile): the one feature point is straight below, the answer the
   // level-window check below would reach after reading the window's cells (on the flat probe that
-  // was 3.5 % of the step's instructions); inside, the shortest way out is straight up.
+  // was 4.9 % of the step's instructions); inside, the shortest way out is straight up.
   if (terrain.min_height() == terrain.max_height()) {
     const double z = terrain.min_height();
     if (p_W.z() < z) {
