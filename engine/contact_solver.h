@@ -14,8 +14,9 @@ namespace springbok::engine {
 void PointJacobian(const Model& model, const Data& data, int body, const Vec3& p_W,
                    Eigen::Matrix<double, 3, 6>* Jb, Mat3* Jl);
 
-/// Fills data->solver.blocks from data->contacts (one 3-row block each) and from the joints whose
-/// free motion v_free would cross a position limit within the step (one 1-row block each), with
+/// Fills data->solver.blocks from data->contacts (one 3-row block each; a foot's second and third
+/// contacts, its primary's secondaries, one row: their normal) and from the joints whose free
+/// motion v_free would cross a position limit within the step (one 1-row block each), with
 /// their Delassus terms from data->factor (the factorisation of the step's H) and warm-start
 /// impulses from the previous step's contacts.
 void BuildConstraints(const Model& model, const VecV& v_free, Data* data);
