@@ -30,8 +30,10 @@ struct ThroughputResult {
   double steps_per_second_per_thread = 0.0;
   std::int64_t resets = 0;  // falls and time-outs
   // What a step held, over all steps: contacts found (Data::contacts) and the contact solver's
-  // sweeps (Data::solver.iterations). Machine-independent: two runs whose steps/s differ by more
-  // than the machine's noise but whose steps held the same work differ in speed, not in content.
+  // sweeps (Data::solver.iterations). For a fixed number of rounds they do not depend on the
+  // machine: two such runs whose steps/s differ but whose steps held the same work differ in
+  // speed, not in content. (With a time budget the run's length, and so its mix of standing and
+  // fallen robots, depends on the machine.)
   double contacts_per_step = 0.0;
   double sweeps_per_step = 0.0;
   // The run is a sequence of rounds (every robot 100 steps), each timed. The median round's rate
