@@ -194,6 +194,42 @@ void NewtonNearest(const Bilinear& s, const Box& box, const Vec3& q, double* X_o
   *Y_out = Y;
 }
 
+// The minimiser of f over the box when it lies on an edge of the box that faces q (q beyond it
+// horizontally), in closed form; false if it does not, or q faces no edge. Along an edge the
+// patch is a straight segment, so f is quadratic there and its minimiser along the edge is the
+// clamped projection; with f convex over the box (NewtonNearest's condition, the caller's),
+// that point is the box's minimiser iff f does not decrease into the box across the edge (the
+// KKT conditions). NewtonNearest finds the same point in two iterations: a neighbour cell's
+// nearest point mostly lies on its edge shared with the cell under q.
+bool FacingEdgeMinimum(const Bilinear& s, const Box& box, const Vec3& q, double* X_out,
+                       double* Y_out) {
+  // Edge X = x_e (along Y): z = z0 + m Y; inward the X derivative of f must be >= 0 at x0, <= 0
+  // at x1. Then the same with the axes swapped.
+  if (q.x() < box.x0 || q.x() > box.x1) {
+    const double x_e = q.x() < box.x0 ? box.x0 : box.x1;
+    const double z0 = s.a + s.b * x_e, m = s.c + s.d * x_e;
+    const double Y = std::clamp((q.y() + m * (q.z() - z0)) / (1.0 + m * m), box.y0, box.y1);
+    const double gx = (x_e - q.x()) + (z0 + m * Y - q.z()) * (s.b + s.d * Y);
+    if (q.x() < box.x0 ? gx >= 0.0 : gx <= 0.0) {
+      *X_out = x_e;
+      *Y_out = Y;
+      return true;
+    }
+  }
+  if (q.y() < box.y0 || q.y() > box.y1) {
+    const double y_e = q.y() < box.y0 ? box.y0 : box.y1;
+    const double z0 = s.a + s.c * y_e, m = s.b + s.d * y_e;
+    const double X = std::clamp((q.x() + m * (q.z() - z0)) / (1.0 + m * m), box.x0, box.x1);
+    const double gy = (y_e - q.y()) + (z0 + m * X - q.z()) * (s.c + s.d * X);
+    if (q.y() < box.y0 ? gy >= 0.0 : gy <= 0.0) {
+      *X_out = X;
+      *Y_out = y_e;
+      return true;
+    }
+  }
+  return false;
+}
+
 // min over Y in [y0, y1] of f(X, Y) at fixed X: the patch's ruling at X is a straight segment
 // (X, Y, z0 + m Y), so its closest point is the clamped projection. *dphi is half the derivative
 // of that minimum phi(X) = f(X, Y*(X)): d/dX f at (X, Y*) (Y* is stationary in Y or held at a
@@ -344,7 +380,7 @@ void OfferTop(const CellSurface& s, double h, const Vec3& q, Nearest* best) {
   const double e_max = std::max(box_hi - q.z(), q.z() - box_lo);
   double X = 0.0, Y = 0.0;
   if (std::abs(patch.d) * e_max < kConvexityLimit) {
-    NewtonNearest(patch, box, q, &X, &Y);
+    if (!FacingEdgeMinimum(patch, box, q, &X, &Y)) NewtonNearest(patch, box, q, &X, &Y);
   } else {
     RuledNearest(patch, box, q, &X, &Y);
   }
