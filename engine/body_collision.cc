@@ -391,6 +391,12 @@ void CollideBox(const CollisionShape& box, int shape_index, const Transform& X_W
   // neighbour across them) and their convex vertical corner edges, and the ridges between smooth
   // cells (straight segments between vertices where the slope across drops). Cells under the
   // footprint, inside the grid (beyond it the border continues the edge cells: no new features).
+  // A level terrain (a flat tile) has none: its cells were visited for nothing (a base box on the
+  // ground, in the side-by-side MuJoCo run's flat case 4 % of the step's instructions).
+  if (terrain.min_height() == terrain.max_height()) {
+    EmitContacts(box, shape_index, cands, contacts);
+    return;
+  }
   const double z_reach = lo.z() - margin;
   const double cos_edge = std::cos(0.75 * std::numbers::pi - kColumnSlackAngle);
   const auto feature = [&](const Vec3& a_W, const Vec3& b_W, const Vec3& axis_W, double cos_admit) {
@@ -415,21 +421,25 @@ void CollideBox(const CollisionShape& box, int shape_index, const Transform& X_W
     const int ci = along_x ? 0 : 1, cj = along_x ? 1 : 0;  // across it
     const double z0 = terrain.VertexHeight(i, j), z1 = terrain.VertexHeight(i + ai, j + aj);
     const double along = (z1 - z0) / cs;
-    std::array<Vec3, 4> normals;
+    // The slopes across the edge before and after it at each end; the normals only for a ridge.
+    std::array<std::array<double, 2>, 2> across;
     bool ridge = false;
     for (int e = 0; e < 2; ++e) {
       const int vi = i + e * ai, vj = j + e * aj;
       const double z = e == 0 ? z0 : z1;
-      const double before = (z - terrain.VertexHeight(vi - ci, vj - cj)) / cs;
-      const double after = (terrain.VertexHeight(vi + ci, vj + cj) - z) / cs;
-      ridge = ridge || after < before - kRidgeSlope;
+      across[e][0] = (z - terrain.VertexHeight(vi - ci, vj - cj)) / cs;
+      across[e][1] = (terrain.VertexHeight(vi + ci, vj + cj) - z) / cs;
+      ridge = ridge || across[e][1] < across[e][0] - kRidgeSlope;
+    }
+    if (!ridge) return;
+    std::array<Vec3, 4> normals;
+    for (int e = 0; e < 2; ++e) {
       for (int side = 0; side < 2; ++side) {
-        const double across = side == 0 ? before : after;
-        const Vec3 g = along_x ? Vec3(-along, -across, 1.0) : Vec3(-across, -along, 1.0);
+        const double a = across[e][side];
+        const Vec3 g = along_x ? Vec3(-along, -a, 1.0) : Vec3(-a, -along, 1.0);
         normals[2 * e + side] = g.normalized();
       }
     }
-    if (!ridge) return;
     const Vec3 axis = (normals[0] + normals[1] + normals[2] + normals[3]).normalized();
     double half_open = 0.0;
     for (const Vec3& g : normals)

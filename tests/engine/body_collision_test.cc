@@ -240,6 +240,38 @@ TEST(BodyCollisionTest, BoxFaceTouchingStoneEdgesIsHeldAtBothEndsOfTheLine) {
   EXPECT_GT(touching_hi, 7.04);
 }
 
+// A level box resting across a ridge of smooth ground (one row of vertices 5 cm up, the rest at
+// 0: slopes of +-0.5 across it), the ridge line 2 mm into its bottom face. Its corners and the
+// samples along its edges are all beyond the margin (the nearest, 2 cm beside the ridge, 7 mm off
+// the slope), so only the ridge line, a feature of the terrain tested against the box, holds it:
+// contacts on the ridge inside the face, 2 mm deep, along the face's normal (up).
+TEST(BodyCollisionTest, BoxOnASmoothRidgeIsHeldAlongTheRidge) {
+  const Heightfield ridge = Grid(
+      41, 0.1, [](double, double y) { return std::abs(y) < 1e-9 ? 0.05 : 0.0; },
+      Interpolation::kSmooth);
+  const Vec3 half(0.3, 0.2, 0.05);
+  const Vec3 centre(0.03, 0.02, 0.05 - 0.002 + half.z());
+  const ContactSet cs =
+      Collide(ModelWith({Box(half, Transform::Identity())}), ridge, Pose(Mat3::Identity(), centre));
+  int on_ridge = 0;
+  double x_lo = 1e30, x_hi = -1e30;
+  for (int k = 0; k < cs.count; ++k) {
+    const Contact& c = cs.contacts[k];
+    std::printf("box on a smooth ridge: p (%.4f, %.4f, %.4f) n (%.3f, %.3f, %.3f) depth %.5f\n",
+                c.p_W.x(), c.p_W.y(), c.p_W.z(), c.n_W.x(), c.n_W.y(), c.n_W.z(), c.depth);
+    EXPECT_NEAR(c.p_W.y(), 0.0, kTol);
+    EXPECT_NEAR(c.depth, 0.002, kTol);
+    EXPECT_NEAR((c.n_W - Vec3::UnitZ()).norm(), 0.0, kTol);
+    ++on_ridge;
+    x_lo = std::min(x_lo, c.p_W.x());
+    x_hi = std::max(x_hi, c.p_W.x());
+  }
+  EXPECT_GE(on_ridge, 2);
+  // The line is held at both ends of the face (x from -0.27 to 0.33).
+  EXPECT_LT(x_lo, centre.x() - half.x() + 0.05);
+  EXPECT_GT(x_hi, centre.x() + half.x() - 0.05);
+}
+
 // A level box lowered 1 cm onto a stone smaller than its bottom face, under its middle: no box
 // corner or edge reaches the stone, only the stone's top edges poke into the bottom face. Its
 // contacts are the stone's four top corners, 1 cm deep, normal up.
