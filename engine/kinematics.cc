@@ -79,15 +79,29 @@ void ForwardKinematics(const Model& model, Data* data) {
 
 void BodyVelocities(const Model& model, const Data& data, const VecV& v,
                     std::array<Motion, kNumBodies>* v_body) {
+  using lanes::Mat3L;
+  using lanes::Vec3L;
   (*v_body)[0] = {v.segment<3>(0), v.segment<3>(3)};
-  for (int l = 0; l < kNumLegs; ++l) {
-    for (int k = 0; k < kJointsPerLeg; ++k) {
-      const int b = LegBody(l, k), j = LegJoint(l, k);
-      const Motion& parent = (*v_body)[k == 0 ? 0 : LegBody(l, k - 1)];
-      const Transform& X_PB = data.X_PB[b];
-      (*v_body)[b].lin = X_PB.R.transpose() * (parent.lin - X_PB.p.cross(parent.ang));
-      (*v_body)[b].ang = X_PB.R.transpose() * parent.ang + model.joint_axis[j] * v[6 + j];
+  // The four legs in lockstep, as ForwardKinematics' velocity half (the same operations).
+  Vec3L v_lin = lanes::Broadcast((*v_body)[0].lin);
+  Vec3L v_ang = lanes::Broadcast((*v_body)[0].ang);
+  for (int k = 0; k < kJointsPerLeg; ++k) {
+    const Mat3L R =
+        lanes::PerLeg33([&](int l) -> const Mat3& { return data.X_PB[LegBody(l, k)].R; });
+    const Vec3L a =
+        lanes::PerLeg3([&](int l) -> const Vec3& { return model.joint_axis[LegJoint(l, k)]; });
+    const Vec3L p_PB =
+        lanes::PerLeg3([&](int l) -> const Vec3& { return data.X_PB[LegBody(l, k)].p; });
+    const Vec3L lin = lanes::TransposeTimes(R, v_lin - lanes::Cross(p_PB, v_ang));
+    const Vec3L ang = lanes::TransposeTimes(R, v_ang) +
+                      a * lanes::PerLeg([&](int l) { return v[6 + LegJoint(l, k)]; });
+    for (int l = 0; l < kNumLegs; ++l) {
+      const int b = LegBody(l, k);
+      lanes::StoreLane(lin, l, &(*v_body)[b].lin);
+      lanes::StoreLane(ang, l, &(*v_body)[b].ang);
     }
+    v_lin = lin;
+    v_ang = ang;
   }
 }
 
