@@ -968,8 +968,8 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
     add_sample(seg.At(0.0));
     add_sample(seg.At(1.0));
   } else {
-    CapsuleSample previous;
-    bool have_previous = false;
+    CapsuleSample last;  // the scan's last sample
+    bool have_last = false;
     const auto t_at = [&](int k) {
       return k == intervals ? 1.0 : static_cast<double>(k) / intervals;
     };
@@ -981,26 +981,26 @@ void CollideCapsule(const CollisionShape& shape, int shape_index, const Transfor
       // of that (a shank's upper chunks) needs no query of its own.
       const double bottom = std::min(p0.z(), p1.z()) - r;
       if (bottom > z_top + margin || SegmentClearOfTerrain(terrain, p0, p1, r + margin)) {
-        have_previous = false;
+        have_last = false;
         scan.descending = false;
         continue;
       }
-      for (int k = have_previous ? c0 + 1 : c0; k <= c1; ++k) {
+      for (int k = have_last ? c0 + 1 : c0; k <= c1; ++k) {
         const CapsuleSample s = seg.At(t_at(k));
         if (fast && s.g < margin && k != 0 && k != intervals && fast_samples < kMaxFastSamples) {
           add_candidate(s);  // the ends: below, with their other features
           ++fast_samples;
         }
-        if (have_previous) {
-          scan.Interval(previous, s, kMaxSplits);
-          face_boundary(previous, s);
-          face_boundary(s, previous);
+        if (have_last) {
+          scan.Interval(last, s, kMaxSplits);
+          face_boundary(last, s);
+          face_boundary(s, last);
         } else {
           scan.Feed(s);
         }
         if (k == 0 || k == intervals) add_sample(s);  // an end
-        previous = s;
-        have_previous = true;
+        last = s;
+        have_last = true;
       }
     }
   }
