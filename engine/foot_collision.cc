@@ -490,9 +490,20 @@ void VisitFeatures(const Heightfield& terrain, const Window& w, Sink* sink) {
   if (terrain.all_smooth()) {
     Feature f{};
     f.kind = Feature::Kind::kTop;
+    const int nx = terrain.nx();
+    const bool in_grid = w.i0 >= 0 && w.j0 >= 0 && w.i1 < nx - 1 && w.j1 < terrain.ny() - 1;
     for (int j = w.j0; j <= w.j1; ++j) {
       for (int i = w.i0; i <= w.i1; ++i) {
-        f.top = SurfaceOf(terrain, i, j);
+        if (in_grid) {  // SurfaceOf's reads for a smooth cell in the grid, without its tests
+          const double* z = terrain.heights().data() + static_cast<std::size_t>(j) * nx + i;
+          f.top.z00 = z[0];
+          f.top.z10 = z[1];
+          f.top.z01 = z[nx];
+          f.top.z11 = z[nx + 1];
+          f.top.flat = f.top.z00 == f.top.z10 && f.top.z00 == f.top.z01 && f.top.z00 == f.top.z11;
+        } else {
+          f.top = SurfaceOf(terrain, i, j);
+        }
         f.i = i;
         f.j = j;
         sink->Top(f, Vec3(w.qx - i * h, w.qy - j * h, w.qz));
