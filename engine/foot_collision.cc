@@ -494,7 +494,10 @@ void VisitFeatures(const Heightfield& terrain, const Window& w, Sink* sink) {
     const bool in_grid = w.i0 >= 0 && w.j0 >= 0 && w.i1 < nx - 1 && w.j1 < terrain.ny() - 1;
     for (int j = w.j0; j <= w.j1; ++j) {
       for (int i = w.i0; i <= w.i1; ++i) {
-        if (in_grid) {  // SurfaceOf's reads for a smooth cell in the grid, without its tests
+        // SurfaceOf's in-grid reads for a smooth cell, without its tests. Kept a copy: sharing
+        // one helper with SurfaceOf cost 0.5 % more rough-probe instructions and changed the
+        // stairs probe's bits (GCC inlined and contracted differently).
+        if (in_grid) {
           const double* z = terrain.heights().data() + static_cast<std::size_t>(j) * nx + i;
           f.top.z00 = z[0];
           f.top.z10 = z[1];
